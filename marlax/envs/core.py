@@ -1,0 +1,277 @@
+"""The environment contract: spaces, static spec, base class and registry.
+
+Every marlax environment is a pure function of explicit state:
+
+* ``env.reset(key) -> (obs [N, D], state)``
+* ``env.step(key, state, actions) -> (obs [N, D], state, reward [N],
+  terminated [], truncated [], info)`` where ``actions`` is ``[N]`` int32 for
+  discrete action spaces and ``[N, A]`` float32 for continuous ones.
+
+``terminated`` and ``truncated`` are team-level boolean scalars and are never
+merged: learners bootstrap on truncation and not on termination. ``info`` holds
+arrays only. Heterogeneous agents are padded to the largest observation and
+action sizes (``spec.obs_dim``, ``spec.action_dim``); ``action_mask`` marks the
+actions an agent really has. Environments never call ``jit``: callers compile.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from marlax.errors import MarlaxError, suggest
+
+
+@dataclasses.dataclass(frozen=True)
+class Discrete:
+    """A discrete action space with ``n`` actions ``0..n-1``."""
+
+    n: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    """A continuous space of shape ``shape`` bounded by ``[low, high]``."""
+
+    low: float
+    high: float
+    shape: tuple[int, ...]
+
+
+Space = Discrete | Box
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSpec:
+    """Static facts about an environment, known before any state exists.
+
+    Attributes:
+        name: registered id, e.g. ``"simple_spread-v3"``.
+        num_agents: N, the length of the agent axis.
+        obs_sizes: each agent's true observation size (``len == N``).
+        action_spaces: each agent's action space (``len == N``).
+        agent_types: ground-truth group of each agent (colour, level, role);
+            used only by evaluation and the oracle sharing scheme.
+        episode_limit: steps after which an episode is truncated (0: never).
+        shared_reward: whether every agent receives the same reward.
+        state_dim: size of ``global_state(state)``, the centralised critic input.
+    """
+
+    name: str
+    num_agents: int
+    obs_sizes: tuple[int, ...]
+    action_spaces: tuple[Space, ...]
+    agent_types: tuple[int, ...]
+    episode_limit: int
+    shared_reward: bool
+    state_dim: int
+
+    @property
+    def obs_dim(self) -> int:
+        """D, the padded observation size."""
+        return max(self.obs_sizes)
+
+    @property
+    def discrete(self) -> bool:
+        """Whether all agents have discrete action spaces."""
+        return all(isinstance(s, Discrete) for s in self.action_spaces)
+
+    @property
+    def action_dim(self) -> int:
+        """A: padded number of discrete actions, or padded continuous action size."""
+        if self.discrete:
+            return max(s.n for s in self.action_spaces)  # type: ignore[union-attr]
+        return max(int(s.shape[-1]) for s in self.action_spaces)  # type: ignore[union-attr]
+
+    @property
+    def action_sizes(self) -> tuple[int, ...]:
+        """Each agent's true number of actions (discrete) or action size (continuous)."""
+        return tuple(s.n if isinstance(s, Discrete) else int(s.shape[-1]) for s in self.action_spaces)
+
+    @property
+    def num_types(self) -> int:
+        """Number of distinct ``agent_types``."""
+        return len(set(self.agent_types))
+
+
+@struct.dataclass
+class EnvState:
+    """Base of every environment state: the step count within the episode ``[]``."""
+
+    step: jax.Array
+
+
+class MultiAgentEnv:
+    """Base class of all environments (see module docstring for the contract)."""
+
+    spec: EnvSpec
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, Any]:
+        """Start an episode: ``(obs [N, D], state)``."""
+        raise TypeError(f"{type(self).__name__} must define reset")
+
+    def step(self, key: jax.Array, state: Any, actions: jax.Array):
+        """Advance one step: ``(obs, state, reward [N], terminated, truncated, info)``."""
+        raise TypeError(f"{type(self).__name__} must define step")
+
+    @property
+    def num_agents(self) -> int:
+        return self.spec.num_agents
+
+    def action_mask(self, state: Any) -> jax.Array:
+        """``[N, A]`` bool: True where an agent really has that action.
+
+        The default masks only the padding of heterogeneous action spaces.
+        """
+        sizes = jnp.asarray(self.spec.action_sizes)
+        return jnp.arange(self.spec.action_dim)[None, :] < sizes[:, None]
+
+    def global_state(self, state: Any) -> jax.Array:
+        """``[S]`` centralised-critic input; by default the flattened joint observation."""
+        return self.observe(state).reshape(-1)
+
+    def observe(self, state: Any) -> jax.Array:
+        """``[N, D]`` observation of ``state`` (the one ``step`` returned with it)."""
+        raise TypeError(f"{type(self).__name__} must define observe")
+
+    def entities(self, state: Any) -> Any:
+        """Positions and features of the entities agents see (graph/equivariant networks)."""
+        raise TypeError(f"{type(self).__name__} does not expose entities")
+
+    def render(self, state: Any, ax: Any) -> None:
+        """Draw one frame of ``state`` on a matplotlib ``ax``."""
+        raise TypeError(f"{type(self).__name__} has no renderer")
+
+    @property
+    def unwrapped(self) -> MultiAgentEnv:
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class _Entry:
+    entry: str
+    defaults: Mapping[str, Any]
+    description: str
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register(env_id: str, entry: str, description: str = "", **defaults: Any) -> None:
+    """Register ``env_id`` as the lazily imported ``"module:Class"`` with default options."""
+    _REGISTRY[env_id] = _Entry(entry, dict(defaults), description)
+
+
+def registered() -> dict[str, str]:
+    """``{env_id: description}`` of every registered environment."""
+    _load_builtin()
+    return {k: v.description for k, v in sorted(_REGISTRY.items())}
+
+
+def env_class(env_id: str) -> type[MultiAgentEnv]:
+    """The class behind ``env_id`` (imported on first use)."""
+    _load_builtin()
+    if env_id not in _REGISTRY:
+        raise MarlaxError(f"unknown environment {env_id!r}{suggest(env_id, _REGISTRY)}; see `marlax envs`")
+    module, name = _REGISTRY[env_id].entry.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def env_options(env_id: str) -> dict[str, inspect.Parameter]:
+    """The options ``make(env_id, ...)`` accepts, as constructor parameters."""
+    params = inspect.signature(env_class(env_id).__init__).parameters
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return {k: p for k, p in params.items() if k != "self" and p.kind in kinds}
+
+
+def make(env_id: str, **options: Any) -> MultiAgentEnv:
+    """Build a registered environment; unknown ids or options raise :class:`MarlaxError`."""
+    cls = env_class(env_id)
+    allowed = env_options(env_id)
+    merged = {**_REGISTRY[env_id].defaults}
+    hints = typing.get_type_hints(cls.__init__)
+    for key, value in options.items():
+        if key not in allowed:
+            raise MarlaxError(
+                f"unknown option {key!r} for {env_id}{suggest(key, allowed)}; allowed: {', '.join(allowed)}"
+            )
+        merged[key] = coerce(value, hints.get(key, Any), f"{env_id} option {key}")
+    return cls(**merged)
+
+
+def coerce(value: Any, annotation: Any, what: str) -> Any:
+    """Convert ``value`` to ``annotation`` (int, float, bool, str, tuples, unions, literals).
+
+    Raises :class:`MarlaxError` naming ``what`` when the value does not fit.
+    """
+    if annotation is Any or annotation is inspect.Parameter.empty:
+        return value
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return coerce(value, arg, what)
+            except MarlaxError:
+                continue
+        raise MarlaxError(f"{what}: {value!r} is not a valid {_type_name(annotation)}")
+    if origin is typing.Literal:
+        if value not in args:
+            raise MarlaxError(f"{what}: {value!r} is not one of {', '.join(map(repr, args))}")
+        return value
+    if origin in (tuple, list) or annotation in (tuple, list):
+        if isinstance(value, str) or not isinstance(value, (list, tuple)):
+            raise MarlaxError(f"{what}: expected a list, got {value!r}")
+        if args and len(args) == 2 and args[1] is Ellipsis:
+            return tuple(coerce(v, args[0], what) for v in value)
+        if args:
+            if len(args) != len(value):
+                raise MarlaxError(f"{what}: expected {len(args)} values, got {len(value)}")
+            return tuple(coerce(v, a, what) for v, a in zip(args, value, strict=True))
+        return tuple(value)
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        raise MarlaxError(f"{what}: expected true or false, got {value!r}")
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise MarlaxError(f"{what}: expected an integer, got {value!r}")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise MarlaxError(f"{what}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise MarlaxError(f"{what}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def _type_name(annotation: Any) -> str:
+    return getattr(annotation, "__name__", str(annotation).replace("typing.", ""))
+
+
+_BUILTIN_LOADED = False
+
+
+def _load_builtin() -> None:
+    global _BUILTIN_LOADED
+    if not _BUILTIN_LOADED:
+        _BUILTIN_LOADED = True
+        importlib.import_module("marlax.envs.registry")
+
+

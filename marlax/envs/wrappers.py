@@ -1,0 +1,201 @@
+"""Wrappers that change an environment's episode bookkeeping or observations.
+
+A wrapper that keeps state of its own wraps the inner state in a pytree with an
+``inner`` field; :func:`base_state` follows ``inner`` down to the world's own
+state (which always carries ``step``). All wrappers are pure and jittable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from marlax.envs.core import EnvSpec, MultiAgentEnv
+
+
+def base_state(state: Any) -> Any:
+    """The innermost environment state under any wrapper states."""
+    while hasattr(state, "inner"):
+        state = state.inner
+    return state
+
+
+def tree_select(pred: jax.Array, on_true: Any, on_false: Any) -> Any:
+    """Leafwise ``where(pred, a, b)``; ``pred`` broadcasts over each leaf's leading axes."""
+
+    def pick(a: jax.Array, b: jax.Array) -> jax.Array:
+        p = jnp.reshape(pred, pred.shape + (1,) * (a.ndim - pred.ndim))
+        return jnp.where(p, a, b)
+
+    return jax.tree_util.tree_map(pick, on_true, on_false)
+
+
+class Wrapper(MultiAgentEnv):
+    """Delegates everything to ``env``; subclasses override what they change."""
+
+    def __init__(self, env: MultiAgentEnv):
+        self.env = env
+        self.spec: EnvSpec = env.spec
+
+    def _inner(self, state: Any) -> Any:
+        return state
+
+    def reset(self, key: jax.Array):
+        return self.env.reset(key)
+
+    def step(self, key: jax.Array, state: Any, actions: jax.Array):
+        return self.env.step(key, state, actions)
+
+    def action_mask(self, state: Any) -> jax.Array:
+        return self.env.action_mask(self._inner(state))
+
+    def global_state(self, state: Any) -> jax.Array:
+        return self.env.global_state(self._inner(state))
+
+    def observe(self, state: Any) -> jax.Array:
+        return self.env.observe(self._inner(state))
+
+    def entities(self, state: Any) -> Any:
+        return self.env.entities(self._inner(state))
+
+    def render(self, state: Any, ax: Any) -> None:
+        self.env.render(self._inner(state), ax)
+
+    @property
+    def unwrapped(self) -> MultiAgentEnv:
+        return self.env.unwrapped
+
+
+class TimeLimit(Wrapper):
+    """Truncate (never terminate) once ``state.step >= max_steps``."""
+
+    def __init__(self, env: MultiAgentEnv, max_steps: int):
+        super().__init__(env)
+        self.max_steps = int(max_steps)
+        self.spec = dataclasses.replace(env.spec, episode_limit=self.max_steps)
+
+    def step(self, key, state, actions):
+        obs, state, reward, terminated, truncated, info = self.env.step(key, state, actions)
+        truncated = jnp.logical_or(truncated, base_state(state).step >= self.max_steps)
+        return obs, state, reward, terminated, jnp.logical_and(truncated, ~terminated), info
+
+
+@struct.dataclass
+class StatsState:
+    """Episode statistics beside the inner state: running return ``[N]`` and length ``[]``."""
+
+    inner: Any
+    episode_return: jax.Array
+    episode_length: jax.Array
+
+
+class EpisodeStats(Wrapper):
+    """Accumulate per-agent returns and lengths.
+
+    ``info`` gains ``episode_return [N]`` and ``episode_length []`` (the running
+    values including this step) and ``episode_end []`` (True on the step that
+    ends an episode, when those values are the finished episode's).
+    """
+
+    def _inner(self, state):
+        return state.inner
+
+    def reset(self, key):
+        obs, inner = self.env.reset(key)
+        zero = jnp.zeros((self.spec.num_agents,), jnp.float32)
+        return obs, StatsState(inner, zero, jnp.zeros((), jnp.int32))
+
+    def step(self, key, state, actions):
+        obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner, actions)
+        done = jnp.logical_or(terminated, truncated)
+        ret = state.episode_return + reward
+        length = state.episode_length + 1
+        info = {**info, "episode_return": ret, "episode_length": length, "episode_end": done}
+        new = StatsState(inner, jnp.where(done, 0.0, ret), jnp.where(done, 0, length))
+        return obs, new, reward, terminated, truncated, info
+
+
+class AutoReset(Wrapper):
+    """Start a new episode when one ends; ``info["final_obs"]`` keeps the last observation.
+
+    ``info["final_global_state"]`` is the last global state, so learners can
+    bootstrap on truncation. For a single environment the reset runs under
+    ``lax.cond`` (only when needed); for batches prefer :class:`VecEnv`, whose
+    reset is decided once for the whole batch.
+    """
+
+    def step(self, key, state, actions):
+        step_key, reset_key = jax.random.split(key)
+        obs, state, reward, terminated, truncated, info = self.env.step(step_key, state, actions)
+        done = jnp.logical_or(terminated, truncated)
+        info = {**info, "final_obs": obs, "final_global_state": self.env.global_state(state)}
+        obs, state = jax.lax.cond(done, lambda: self.env.reset(reset_key), lambda: (obs, state))
+        return obs, state, reward, terminated, truncated, info
+
+
+class AgentId(Wrapper):
+    """Append a one-hot agent id to every observation: ``[N, D] -> [N, D + N]``."""
+
+    def __init__(self, env: MultiAgentEnv):
+        super().__init__(env)
+        n, d = env.spec.num_agents, env.spec.obs_dim
+        self.spec = dataclasses.replace(env.spec, obs_sizes=(d + n,) * n)
+
+    def _with_id(self, obs: jax.Array) -> jax.Array:
+        n = self.spec.num_agents
+        return jnp.concatenate([obs, jnp.eye(n, dtype=obs.dtype)], axis=-1)
+
+    def reset(self, key):
+        obs, state = self.env.reset(key)
+        return self._with_id(obs), state
+
+    def step(self, key, state, actions):
+        obs, state, reward, terminated, truncated, info = self.env.step(key, state, actions)
+        return self._with_id(obs), state, reward, terminated, truncated, info
+
+    def observe(self, state):
+        return self._with_id(self.env.observe(state))
+
+
+class VecEnv:
+    """``num_envs`` copies of ``env`` stepped together, with batch-level auto-reset.
+
+    Shapes gain a leading ``E`` axis: ``obs [E, N, D]``, ``reward [E, N]``,
+    ``terminated/truncated [E]``. When any copy finishes, fresh episodes are
+    drawn for the batch under one ``lax.cond`` and selected where done, so
+    steps where no episode ends pay nothing for resets (worlds with a fixed
+    episode length end all copies together). ``info["final_obs"] [E, N, D]``
+    and ``info["final_global_state"] [E, S]`` hold the pre-reset values.
+    """
+
+    def __init__(self, env: MultiAgentEnv, num_envs: int):
+        self.env = env
+        self.num_envs = int(num_envs)
+        self.spec = env.spec
+
+    def reset(self, key: jax.Array):
+        return jax.vmap(self.env.reset)(jax.random.split(key, self.num_envs))
+
+    def step(self, key: jax.Array, state: Any, actions: jax.Array):
+        step_key, reset_key = jax.random.split(key)
+        keys = jax.random.split(step_key, self.num_envs)
+        obs, state, reward, terminated, truncated, info = jax.vmap(self.env.step)(keys, state, actions)
+        done = jnp.logical_or(terminated, truncated)
+        info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
+
+        def with_resets():
+            new_obs, new_state = self.reset(reset_key)
+            return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
+
+        obs, state = jax.lax.cond(jnp.any(done), with_resets, lambda: (obs, state))
+        return obs, state, reward, terminated, truncated, info
+
+    def action_mask(self, state: Any) -> jax.Array:
+        return jax.vmap(self.env.action_mask)(state)
+
+    def global_state(self, state: Any) -> jax.Array:
+        return jax.vmap(self.env.global_state)(state)
