@@ -1,0 +1,293 @@
+"""On-policy actor-critic learners: PPO and A2C, with independent or centralised critics.
+
+One implementation serves four algorithms, chosen by two flags of
+:class:`~marlax.experiment.config.AlgoConfig`:
+
+* ``name="ppo"``: clipped surrogate objective, GAE(lambda), ``update_epochs``
+  passes over ``num_minibatches`` minibatches, clipped value loss (as in the
+  PPO and MAPPO papers and JaxMARL's IPPO).
+* ``name="a2c"``: the A2C of the SePS paper: n-step returns (``num_steps`` = n,
+  i.e. GAE with lambda = 1 over the rollout), one gradient step per batch,
+  entropy regularisation, Adam. ``clip_eps``, ``gae_lambda``,
+  ``update_epochs``, ``num_minibatches`` and ``normalize_advantages`` are
+  ignored.
+* ``critic="independent"``: each agent's critic sees its own observation
+  (IPPO / IA2C); ``critic="centralised"``: it sees the global state and a
+  one-hot agent id (MAPPO / MAA2C).
+
+Both bootstrap on truncation (from ``V(final observation)``) and not on
+termination. The whole training state is one :class:`RunnerState`; ``init``
+and ``update_chunk`` are pure and can be ``jit``-ed and ``vmap``-ped over seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from marlax.envs.core import Box, MultiAgentEnv
+from marlax.envs.wrappers import AgentId, EpisodeStats, VecEnv
+from marlax.networks.policy import Policy, PolicyConfig
+from marlax.sharing.assignment import Assignment, resolve
+
+
+@struct.dataclass
+class ValueNorm:
+    """Running mean and variance of value targets (exact, count-weighted)."""
+
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+    @classmethod
+    def create(cls) -> ValueNorm:
+        return cls(jnp.zeros(()), jnp.ones(()), jnp.full((), 1e-4))
+
+    def update(self, x: jax.Array) -> ValueNorm:
+        batch_mean, batch_var, n = jnp.mean(x), jnp.var(x), x.size
+        delta = batch_mean - self.mean
+        total = self.count + n
+        mean = self.mean + delta * n / total
+        m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / total
+        return ValueNorm(mean, m2 / total, total)
+
+    def normalize(self, x: jax.Array) -> jax.Array:
+        return (x - self.mean) / jnp.sqrt(self.var + 1e-8)
+
+    def denormalize(self, x: jax.Array) -> jax.Array:
+        return x * jnp.sqrt(self.var + 1e-8) + self.mean
+
+
+@struct.dataclass
+class RunnerState:
+    """Everything training needs; checkpointing it is resuming it.
+
+    Attributes:
+        params: ``{"actor": [K, ...], "critic": [K, ...]}``.
+        opt_state: optax state of the joint parameters.
+        env_state: batched environment state ``[E, ...]``.
+        obs: current observations ``[E, N, D]``.
+        value_norm: running statistics of value targets.
+        key: PRNG key.
+        update: number of updates done ``[]``.
+    """
+
+    params: Any
+    opt_state: Any
+    env_state: Any
+    obs: jax.Array
+    value_norm: ValueNorm
+    key: jax.Array
+    update: jax.Array
+
+
+@struct.dataclass
+class Batch:
+    """One rollout, time-major: ``[T, E, N, ...]`` (flags ``[T, E]``)."""
+
+    obs: jax.Array
+    critic_in: jax.Array
+    mask: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    final_critic_in: jax.Array
+    episode_return: jax.Array
+    episode_end: jax.Array
+
+
+def build_env(env: MultiAgentEnv, assignment: Assignment) -> MultiAgentEnv:
+    """The training view of ``env``: agent ids if the scheme asks for them, episode statistics."""
+    if assignment.agent_id:
+        env = AgentId(env)
+    return EpisodeStats(env)
+
+
+def critic_input(obs: jax.Array, global_state: jax.Array, centralised: bool) -> jax.Array:
+    """``[..., N, C]``: the observation, or the global state ``[..., S]`` with a one-hot id."""
+    if not centralised:
+        return obs
+    n = obs.shape[-2]
+    state = jnp.broadcast_to(global_state[..., None, :], (*obs.shape[:-1], global_state.shape[-1]))
+    ids = jnp.broadcast_to(jnp.eye(n, dtype=obs.dtype), (*obs.shape[:-1], n))
+    return jnp.concatenate([state, ids], axis=-1)
+
+
+@dataclasses.dataclass
+class Trainer:
+    """Pure ``init`` and ``update_chunk`` for one seed (vmap over seeds outside)."""
+
+    config: Any
+    env: MultiAgentEnv
+    policy: Policy
+    vec: VecEnv
+    tx: optax.GradientTransformation
+    chunk_updates: int
+
+    @property
+    def centralised(self) -> bool:
+        return self.config.algo.critic == "centralised"
+
+    def init(self, key: jax.Array) -> RunnerState:
+        """Fresh parameters, optimiser and environments for one seed."""
+        param_key, env_key, key = jax.random.split(key, 3)
+        params = self.policy.init(param_key)
+        obs, env_state = self.vec.reset(env_key)
+        return RunnerState(params, self.tx.init(params), env_state, obs, ValueNorm.create(), key,
+                           jnp.zeros((), jnp.int32))
+
+    def update_chunk(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
+        """``chunk_updates`` updates in one ``lax.scan``; metrics are ``[U]`` per name."""
+        return jax.lax.scan(lambda r, _: self.update(r), runner, None, length=self.chunk_updates)
+
+    def _values(self, critic_params: Any, critic_in: jax.Array, norm: ValueNorm) -> jax.Array:
+        raw = self.policy.value(critic_params, critic_in)
+        return norm.denormalize(raw) if self.config.algo.normalize_values else raw
+
+    def rollout(self, runner: RunnerState) -> tuple[RunnerState, Batch]:
+        """Collect ``num_steps`` steps from the ``num_envs`` environments."""
+        params = runner.params
+        space = self.env.spec.action_spaces[0]
+
+        def step(carry, _):
+            obs, env_state, key = carry
+            key, act_key, step_key = jax.random.split(key, 3)
+            mask = self.vec.action_mask(env_state)
+            cin = critic_input(obs, self.vec.global_state(env_state), self.centralised)
+            dist = self.policy.dist(params["actor"], obs, mask)
+            action = dist.sample(seed=act_key)
+            log_prob = dist.log_prob(action)
+            value = self._values(params["critic"], cin, runner.value_norm)
+            env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
+            next_obs, env_state, reward, terminated, truncated, info = self.vec.step(step_key, env_state, env_action)
+            final_cin = critic_input(info["final_obs"], info["final_global_state"], self.centralised)
+            transition = Batch(obs, cin, mask, action, log_prob, value, reward, terminated, truncated, final_cin,
+                               info["episode_return"].sum(-1), info["episode_end"])
+            return (next_obs, env_state, key), transition
+
+        (obs, env_state, key), batch = jax.lax.scan(
+            step, (runner.obs, runner.env_state, runner.key), None, length=self.config.algo.num_steps
+        )
+        return runner.replace(obs=obs, env_state=env_state, key=key), batch
+
+    def advantages(self, runner: RunnerState, batch: Batch) -> tuple[jax.Array, jax.Array]:
+        """GAE advantages and value targets ``[T, E, N]``, bootstrapping on truncation only."""
+        algo = self.config.algo
+        lam = 1.0 if algo.name == "a2c" else algo.gae_lambda
+        last_cin = critic_input(runner.obs, self.vec.global_state(runner.env_state), self.centralised)
+        last_value = self._values(runner.params["critic"], last_cin, runner.value_norm)
+        final_value = self._values(runner.params["critic"], batch.final_critic_in, runner.value_norm)
+        next_value = jnp.concatenate([batch.value[1:], last_value[None]], axis=0)
+        done = jnp.logical_or(batch.terminated, batch.truncated)[..., None]
+        bootstrap = jnp.where(batch.terminated[..., None], 0.0, final_value)
+        next_value = jnp.where(done, bootstrap, next_value)
+        delta = batch.reward + algo.gamma * next_value - batch.value
+
+        def backward(gae, inputs):
+            delta_t, done_t = inputs
+            gae = delta_t + algo.gamma * lam * (1.0 - done_t) * gae
+            return gae, gae
+
+        _, adv = jax.lax.scan(backward, jnp.zeros_like(last_value), (delta, done.astype(jnp.float32)), reverse=True)
+        return adv, adv + batch.value
+
+    def loss(self, params, norm: ValueNorm, mb: Batch, adv: jax.Array, target: jax.Array):
+        """Policy, value and entropy loss on a minibatch ``[M, N, ...]``."""
+        algo = self.config.algo
+        dist = self.policy.dist(params["actor"], mb.obs, mb.mask)
+        log_prob = dist.log_prob(mb.action)
+        entropy = dist.entropy().mean()
+        value = self.policy.value(params["critic"], mb.critic_in)
+        old_value = mb.value
+        if algo.normalize_values:
+            target, old_value = norm.normalize(target), norm.normalize(old_value)
+        if algo.name == "ppo":
+            if algo.normalize_advantages:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            ratio = jnp.exp(log_prob - mb.log_prob)
+            clipped = jnp.clip(ratio, 1.0 - algo.clip_eps, 1.0 + algo.clip_eps)
+            policy_loss = -jnp.minimum(ratio * adv, clipped * adv).mean()
+            value_clipped = old_value + jnp.clip(value - old_value, -algo.clip_eps, algo.clip_eps)
+            value_loss = 0.5 * jnp.maximum((value - target) ** 2, (value_clipped - target) ** 2).mean()
+            approx_kl = ((ratio - 1.0) - (log_prob - mb.log_prob)).mean()
+        else:
+            policy_loss = -(log_prob * jax.lax.stop_gradient(adv)).mean()
+            value_loss = 0.5 * ((value - target) ** 2).mean()
+            approx_kl = jnp.zeros(())
+        total = policy_loss + algo.vf_coef * value_loss - algo.ent_coef * entropy
+        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
+                       "approx_kl": approx_kl}
+
+    def update(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
+        """One rollout and its gradient steps."""
+        algo = self.config.algo
+        runner, batch = self.rollout(runner)
+        adv, target = self.advantages(runner, batch)
+        norm = runner.value_norm.update(target) if algo.normalize_values else runner.value_norm
+        epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
+        batch_size = algo.num_envs * algo.num_steps
+        flat = jax.tree_util.tree_map(lambda x: x.reshape(batch_size, *x.shape[2:]), (batch, adv, target))
+
+        def epoch(carry, _):
+            params, opt_state, key = carry
+            key, perm_key = jax.random.split(key)
+            order = jax.random.permutation(perm_key, batch_size)
+            shuffled = jax.tree_util.tree_map(
+                lambda x: x[order].reshape(minibatches, batch_size // minibatches, *x.shape[1:]), flat
+            )
+
+            def minibatch(carry, mb):
+                params, opt_state = carry
+                grads, info = jax.grad(self.loss, has_aux=True)(params, norm, *mb)
+                updates, opt_state = self.tx.update(grads, opt_state, params)
+                info["grad_norm"] = optax.global_norm(grads)
+                return (optax.apply_updates(params, updates), opt_state), info
+
+            (params, opt_state), info = jax.lax.scan(minibatch, (params, opt_state), shuffled)
+            return (params, opt_state, key), info
+
+        key, epoch_key = jax.random.split(runner.key)
+        (params, opt_state, _), info = jax.lax.scan(
+            epoch, (runner.params, runner.opt_state, epoch_key), None, length=epochs
+        )
+        ended = batch.episode_end.astype(jnp.float32)
+        episodes = ended.sum()
+        metrics = {k: v.mean() for k, v in info.items()}
+        metrics["episode_return"] = jnp.where(
+            episodes > 0, (batch.episode_return * ended).sum() / jnp.maximum(episodes, 1.0), jnp.nan
+        )
+        metrics["episodes"] = episodes
+        metrics["reward"] = batch.reward.sum(-1).mean()
+        runner = runner.replace(params=params, opt_state=opt_state, value_norm=norm, key=key,
+                                update=runner.update + 1)
+        metrics["env_steps"] = runner.update * batch_size
+        return runner, metrics
+
+
+def make(config: Any, env: MultiAgentEnv, assignment: Assignment | None = None) -> Trainer:
+    """Build the trainer for ``config`` on ``env`` (unwrapped world)."""
+    assignment = assignment or resolve(config.sharing.scheme, env.spec)
+    train_env = build_env(env, assignment)
+    spec = train_env.spec
+    centralised = config.algo.critic == "centralised"
+    critic_dim = spec.state_dim + spec.num_agents if centralised else spec.obs_dim
+    policy = Policy(
+        PolicyConfig(spec.obs_dim, spec.action_dim, critic_dim, not spec.discrete,
+                     tuple(config.network.actor_hidden), tuple(config.network.critic_hidden),
+                     config.network.activation),
+        assignment,
+    )
+    algo = config.algo
+    steps_per_update = 1 if algo.name == "a2c" else algo.update_epochs * algo.num_minibatches
+    total = config.num_updates * steps_per_update
+    lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
+    tx = optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
+    return Trainer(config, train_env, policy, VecEnv(train_env, algo.num_envs), tx, config.chunk_updates)

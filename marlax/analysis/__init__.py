@@ -1,0 +1,1 @@
+"""Analysis: aggregation across seeds and plots."""

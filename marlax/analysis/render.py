@@ -1,0 +1,69 @@
+"""Render an episode of a trained policy with the world's matplotlib renderer."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import jax
+import numpy as np
+
+from marlax.algos.actor_critic import Trainer
+
+
+def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) -> tuple[list[Any], float]:
+    """The states of one episode (reset state first) and its return summed over agents."""
+    env = trainer.env
+    horizon = env.spec.episode_limit or 200
+    obs, state = jax.jit(env.reset)(key)
+
+    @jax.jit
+    def step(key, obs, state):
+        act_key, env_key = jax.random.split(key)
+        mask = env.action_mask(state)
+        if greedy:
+            action = trainer.policy.greedy(params["actor"], obs, mask)
+        else:
+            action = trainer.policy.dist(params["actor"], obs, mask).sample(seed=act_key)
+        return env.step(env_key, state, action)
+
+    states, total = [state], 0.0
+    for step_key in jax.random.split(key, horizon):
+        obs, state, reward, terminated, truncated, _ = step(step_key, obs, state)
+        states.append(state)
+        total += float(reward.sum())
+        if bool(terminated) or bool(truncated):
+            break
+    return states, total
+
+
+def render_episode(trainer: Trainer, params: Any, seed_index: int, folder: pathlib.Path, *, gif: bool,
+                   greedy: bool = False, key: jax.Array | None = None) -> pathlib.Path:
+    """Write ``episode.gif`` (every frame) or ``episode.png`` (last frame) to ``folder``."""
+    import imageio.v3 as iio
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    seed_params = jax.tree_util.tree_map(lambda p: p[seed_index], params)
+    states, total = episode_states(trainer, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy)
+    frames = states if gif else states[-1:]
+    images = []
+    fig, ax = plt.subplots(figsize=(4, 4), dpi=80)
+    for t, state in enumerate(frames):
+        ax.clear()
+        trainer.env.render(state, ax)
+        ax.set_title(f"step {t if gif else len(states) - 1}, return {total:.2f}", fontsize=9)
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / ("episode.gif" if gif else "episode.png")
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    if gif:
+        iio.imwrite(tmp, np.stack(images), duration=100, loop=0)
+    else:
+        iio.imwrite(tmp, images[0])
+    tmp.replace(path)
+    return path

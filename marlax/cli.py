@@ -1,0 +1,189 @@
+"""The ``marlax`` command: train, eval, render, envs, presets.
+
+Bad input never produces a traceback: a :class:`~marlax.errors.MarlaxError`
+prints one line naming what is wrong and what is allowed, and exits with 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
+                  help="JAX-native cooperative multi-agent reinforcement learning.")
+
+
+def _use_all_cores() -> None:
+    """One XLA host device per core, so vmapped seeds can be sharded across cores.
+
+    Must run before JAX creates its CPU backend; an explicit setting by the user wins.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
+def _config_help() -> str:
+    from marlax.experiment.config import describe
+
+    lines = ["Config fields (set any with --set KEY=VALUE):", ""]
+    lines += [f"  {key} = {default}: {text}" for key, default, text in describe()]
+    lines += ["  env.options.NAME = ...: any option of the environment (see `marlax envs --options ID`)"]
+    return "\n\n".join(["\b\n" + "\n".join(lines)])
+
+
+@app.command(epilog=_config_help())
+def train(
+    target: Annotated[str | None, typer.Argument(help="preset name (see `marlax presets`) or a run directory to resume")] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override a config field: KEY=VALUE (repeatable)")] = None,
+    seeds: Annotated[int | None, typer.Option(help="number of seeds (shorthand for --set train.seeds=N)")] = None,
+    run_dir: Annotated[str | None, typer.Option(help="where to write the run (default runs/PRESET-TIME)")] = None,
+    quiet: Annotated[bool, typer.Option(help="no progress bar")] = False,
+) -> None:
+    """Train a preset (default: IPPO, full sharing, simple_spread with 3 agents), or resume a run."""
+    import time
+
+    from marlax.experiment import runner
+    from marlax.experiment.config import from_dict
+    from marlax.experiment.rundir import RunDir
+
+    from marlax.experiment.presets import available
+
+    looks_like_dir = target is not None and (os.sep in target or os.path.isdir(target))
+    if looks_like_dir and target not in available():
+        if set_ or seeds is not None:
+            raise_error("a run is resumed with its own config; --set and --seeds apply to new runs only")
+        run = RunDir(target).require_run()
+        data = run.config()
+        preset = data.pop("preset", "")
+        config = from_dict(data)
+    else:
+        config, preset = runner.resolve(target, set_, seeds)
+        run = RunDir(run_dir or os.path.join("runs", f"{preset}-{time.strftime('%Y%m%d-%H%M%S')}"))
+        if run.is_run():
+            raise_error(f"{str(run.path)!r} already holds a run; resume it with `marlax train {run.path}`")
+    typer.echo(f"run directory: {run.path}")
+    try:
+        summary = runner.train(config, run, preset, progress=not quiet, log=typer.echo)
+    except runner.TrainingDiverged as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(1) from None
+    except KeyboardInterrupt:
+        typer.echo(f"\ninterrupted; the last checkpoint is kept. Resume with `marlax train {run.path}`", err=True)
+        raise typer.Exit(130) from None
+    if summary.get("finished"):
+        typer.echo(f"summary: {run.path / 'summary.json'}")
+
+
+@app.command("eval")
+def eval_(
+    run_dir: Annotated[str, typer.Argument(help="a run directory")],
+    episodes: Annotated[int, typer.Option(min=1, help="episodes per seed")] = 64,
+    greedy: Annotated[bool, typer.Option(help="most likely action instead of sampling")] = False,
+) -> None:
+    """Evaluate a run's latest checkpoint against uniform random actions."""
+    import json
+
+    from marlax.experiment import runner
+    from marlax.experiment.rundir import RunDir
+
+    config, _, compiled, state = runner.load_run(RunDir(run_dir))
+    mode = "greedy" if greedy else "sample"
+    out = {}
+    for m in (mode, "random"):
+        res = runner.evaluate(config, compiled.trainer, state.params, episodes, m)
+        per_seed = res["return"].mean(axis=1)
+        out[m] = {"return_mean": float(per_seed.mean()), "return_std": float(per_seed.std()),
+                  "per_seed": [round(float(x), 4) for x in per_seed]}
+    typer.echo(json.dumps(out, indent=2))
+
+
+@app.command()
+def render(
+    run_dir: Annotated[str, typer.Argument(help="a run directory")],
+    gif: Annotated[bool, typer.Option(help="write an animated GIF of one episode")] = False,
+    seed_index: Annotated[int, typer.Option(min=0, help="which trained seed to show")] = 0,
+    greedy: Annotated[bool, typer.Option(help="most likely action instead of sampling")] = False,
+) -> None:
+    """Render one episode of a trained policy (final frame PNG, or a GIF with --gif)."""
+    from marlax.analysis.render import render_episode
+    from marlax.experiment import runner
+    from marlax.experiment.rundir import RunDir
+
+    run = RunDir(run_dir)
+    config, _, compiled, state = runner.load_run(run)
+    if seed_index >= config.train.seeds:
+        raise_error(f"--seed-index {seed_index} is out of range; the run has {config.train.seeds} seeds")
+    path = render_episode(compiled.trainer, state.params, seed_index, run.videos, gif=gif, greedy=greedy)
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def envs(options: Annotated[str | None, typer.Option(help="show the options of this environment id")] = None) -> None:
+    """List the registered environments (or one environment's options)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from marlax.envs.core import env_options, registered
+
+    table = Table("id", "description") if options is None else Table("option", "default")
+    if options is None:
+        for env_id, text in registered().items():
+            table.add_row(env_id, text)
+    else:
+        for name, param in env_options(options).items():
+            table.add_row(name, repr(param.default))
+    Console().print(table)
+
+
+@app.command()
+def presets() -> None:
+    """List the bundled presets."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from marlax.experiment.presets import available
+
+    table = Table("preset", "description")
+    for name, text in available().items():
+        table.add_row(name, text)
+    Console().print(table)
+
+
+def raise_error(message: str) -> None:
+    from marlax.errors import MarlaxError
+
+    raise MarlaxError(message)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app, turning configuration errors into one line and exit code 2."""
+    _use_all_cores()
+    from marlax.errors import MarlaxError
+
+    try:
+        app(args=argv, standalone_mode=False)
+    except MarlaxError as err:
+        typer.echo(f"error: {err}", err=True)
+        return 2
+    except typer.Exit as exit_:
+        return exit_.exit_code
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        return 130
+    except Exception as err:  # click usage errors
+        import click
+
+        if isinstance(err, click.ClickException):
+            err.show()
+            return 2
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Experiments: configuration, the host training loop, run directories, evaluation."""

@@ -1,0 +1,72 @@
+"""Evaluation: whole episodes of a trained policy (or of uniform random actions).
+
+Episodes run in parallel (``vmap``) for the environment's episode limit; steps
+after an episode ends are masked out. Returns are summed over agents, as the
+papers report them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from marlax.algos.actor_critic import Trainer
+
+DEFAULT_HORIZON = 1000
+
+
+def random_action(trainer: Trainer, key: jax.Array, mask: jax.Array) -> jax.Array:
+    """Uniform random valid actions ``[N]`` (or uniform in the box ``[N, A]``)."""
+    spec = trainer.env.spec
+    if spec.discrete:
+        return jax.random.categorical(key, jnp.where(mask, 0.0, -jnp.inf)).astype(jnp.int32)
+    space = spec.action_spaces[0]
+    return jax.random.uniform(key, mask.shape, minval=space.low, maxval=space.high)
+
+
+def episodes(trainer: Trainer, params: Any, key: jax.Array, num_episodes: int, mode: str) -> dict[str, jax.Array]:
+    """Run ``num_episodes`` episodes; ``mode`` is ``"sample"``, ``"greedy"`` or ``"random"``.
+
+    Returns ``{"return": [B] summed over agents, "agent_return": [B, N],
+    "length": [B]}`` plus the mean over each episode's steps of every scalar
+    metric the environment reports in ``info``.
+    """
+    env = trainer.env
+    policy = trainer.policy
+    horizon = env.spec.episode_limit or DEFAULT_HORIZON
+    space = env.spec.action_spaces[0]
+
+    def act(key, obs, state):
+        mask = env.action_mask(state)
+        if mode == "random":
+            return random_action(trainer, key, mask)
+        if mode == "greedy":
+            action = policy.greedy(params["actor"], obs, mask)
+        else:
+            action = policy.dist(params["actor"], obs, mask).sample(seed=key)
+        return action if env.spec.discrete else jnp.clip(action, space.low, space.high)
+
+    def one(key):
+        reset_key, key = jax.random.split(key)
+        obs, state = env.reset(reset_key)
+
+        def body(carry, step_key):
+            obs, state, alive, ret, length = carry
+            act_key, env_key = jax.random.split(step_key)
+            obs, state, reward, terminated, truncated, info = env.step(env_key, state, act(act_key, obs, state))
+            scalars = {k: v.astype(jnp.float32) * alive for k, v in info.items()
+                       if v.ndim == 0 and not k.startswith(("episode_", "final_"))}
+            ret = ret + reward * alive
+            length = length + alive
+            alive = alive * (1.0 - jnp.logical_or(terminated, truncated))
+            return (obs, state, alive, ret, length), scalars
+
+        init = (obs, state, jnp.ones(()), jnp.zeros(env.spec.num_agents), jnp.zeros(()))
+        (_, _, _, ret, length), scalars = jax.lax.scan(body, init, jax.random.split(key, horizon))
+        out = {"return": ret.sum(), "agent_return": ret, "length": length}
+        out.update({k: v.sum() / jnp.maximum(length, 1.0) for k, v in scalars.items()})
+        return out
+
+    return jax.vmap(one)(jax.random.split(key, num_episodes))

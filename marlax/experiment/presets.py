@@ -1,0 +1,42 @@
+"""YAML presets: named overrides of the config defaults, one per paper experiment.
+
+A preset file's first line is a ``# description`` comment; its body is a nested
+mapping of config fields to override. Presets never define defaults of their
+own: those live in :mod:`marlax.experiment.config`.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from typing import Any
+
+import yaml
+
+from marlax.errors import MarlaxError, suggest
+
+DEFAULT_PRESET = "ippo_spread"
+
+
+def _folder():
+    return importlib.resources.files("marlax") / "presets"
+
+
+def available() -> dict[str, str]:
+    """``{name: description}`` of every bundled preset."""
+    out = {}
+    for entry in sorted(_folder().iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".yaml"):
+            first = entry.read_text().splitlines()[0] if entry.read_text() else ""
+            out[entry.name[:-5]] = first.lstrip("# ").strip()
+    return out
+
+
+def load(name: str) -> dict[str, Any]:
+    """The overrides of preset ``name``."""
+    names = available()
+    if name not in names:
+        raise MarlaxError(f"unknown preset {name!r}{suggest(name, names)}; see `marlax presets`")
+    data = yaml.safe_load((_folder() / f"{name}.yaml").read_text()) or {}
+    if not isinstance(data, dict):
+        raise MarlaxError(f"preset {name!r} is not a mapping of config sections")
+    return data

@@ -1,0 +1,269 @@
+"""The host loop: compiled chunks of updates, then logs, checkpoints, evaluation, plots.
+
+``train(config, run)`` runs a whole experiment in a run directory; called on a
+directory that already holds a checkpoint it resumes from it, and because the
+checkpoint is the whole :class:`~marlax.algos.RunnerState` (keys included), the
+resumed metrics equal those of an uninterrupted run. Seeds are one ``vmap``
+axis; when several host devices exist (one per core), the seed axis is sharded
+across them so each core trains its own seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import numpy as np
+
+from marlax import algos
+from marlax.envs.core import make
+from marlax.errors import MarlaxError
+from marlax.experiment import config as cfg
+from marlax.experiment import presets
+from marlax.experiment.checkpoint import Checkpoints
+from marlax.experiment.evaluate import episodes
+from marlax.experiment.rundir import EVAL, METRICS, SUMMARY, RunDir, float_rows
+
+LOSS_KEYS = ("policy_loss", "value_loss", "entropy", "grad_norm")
+EVAL_SEED_OFFSET = 1_000_003
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss became NaN or infinite; the last good checkpoint is kept."""
+
+
+def resolve(target: str | None, overrides: list[str] | None = None, seeds: int | None = None
+            ) -> tuple[cfg.Config, str]:
+    """The config of preset ``target`` (default preset if None) with ``--set`` overrides."""
+    name = target or presets.DEFAULT_PRESET
+    data = presets.load(name)
+    for text in overrides or []:
+        data = cfg.merge(data, cfg.parse_override(text))
+    if seeds is not None:
+        data = cfg.merge(data, {"train": {"seeds": seeds}})
+    config = cfg.from_dict(data)
+    make(config.env.id, **config.env.options)  # validate the environment and its options now
+    return config, name
+
+
+def seed_sharding(num_seeds: int) -> jax.sharding.Sharding | None:
+    """Shard the seed axis over the largest number of host devices that divides it."""
+    devices = jax.devices()
+    count = max(d for d in range(1, len(devices) + 1) if num_seeds % d == 0)
+    if count == 1:
+        return None
+    mesh = jax.sharding.Mesh(np.array(devices[:count]), ("seed",))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("seed"))
+
+
+@dataclasses.dataclass
+class Compiled:
+    """A trainer and its compiled, seed-vmapped functions."""
+
+    trainer: algos.Trainer
+    init: Callable
+    chunk: Callable
+    sharding: Any
+
+
+def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
+    env = make(config.env.id, **config.env.options)
+    trainer = algos.make(config, env)
+    if chunk_updates is not None:
+        trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
+    sharding = seed_sharding(config.train.seeds)
+    kwargs = {} if sharding is None else {"out_shardings": sharding}
+    init = jax.jit(jax.vmap(trainer.init), **kwargs)
+    chunk = jax.jit(jax.vmap(trainer.update_chunk), donate_argnums=0, **kwargs)
+    return Compiled(trainer, init, chunk, sharding)
+
+
+def seed_keys(config: cfg.Config, offset: int = 0) -> jax.Array:
+    """``[S, 2]`` keys: seed ``s`` uses ``PRNGKey(seed + s + offset)``."""
+    return jax.vmap(jax.random.PRNGKey)(np.arange(config.train.seeds) + config.train.seed + offset)
+
+
+def metric_rows(config: cfg.Config, metrics: dict[str, np.ndarray], first_update: int) -> list[dict[str, Any]]:
+    """One row per seed and update from chunk metrics ``{name: [S, U]}``."""
+    rows = []
+    num_seeds, num_updates = metrics["env_steps"].shape
+    for s in range(num_seeds):
+        for u in range(num_updates):
+            row: dict[str, Any] = {"seed": config.train.seed + s, "update": first_update + u + 1}
+            row.update({k: v[s, u].item() for k, v in metrics.items()})
+            row["env_steps"] = int(row["env_steps"])
+            rows.append(row)
+    return rows
+
+
+def check_finite(metrics: dict[str, np.ndarray], first_update: int, kept: int | None) -> None:
+    for key in LOSS_KEYS:
+        bad = ~np.isfinite(metrics[key])
+        if bad.any():
+            seed, update = map(int, np.argwhere(bad)[0])
+            where = f"checkpoint at update {kept}" if kept else "no checkpoint yet"
+            raise TrainingDiverged(
+                f"{key} became non-finite at update {first_update + update + 1} (seed index {seed}); "
+                f"stopped, the last good {where} is kept"
+            )
+
+
+class Progress:
+    """A rich progress bar with env steps/s and the latest mean return (or nothing)."""
+
+    def __init__(self, enabled: bool, total: int, done: int, title: str):
+        self.bar = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[speed]}"), TextColumn("return {task.fields[ret]}"),
+                                TimeRemainingColumn())
+            self.task = self.bar.add_task(title, total=total, completed=done, speed="compiling", ret="-")
+            self.bar.start()
+
+    def update(self, done: int, speed: float, ret: float) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, speed=f"{speed:,.0f} steps/s", ret=f"{ret:.2f}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def train(config: cfg.Config, run: RunDir, preset: str = "", *, progress: bool = True,
+          log: Callable[[str], None] = print, stop_after_chunks: int | None = None) -> dict[str, Any]:
+    """Train (or resume) ``config`` in ``run``; returns the summary written to ``summary.json``.
+
+    ``stop_after_chunks`` ends the loop early, as an interruption would (tests).
+    """
+    if not run.is_run():
+        run.create({"preset": preset, **cfg.to_dict(config)})
+    compiled = compile_trainer(config)
+    checkpoints = Checkpoints(run.checkpoints)
+    try:
+        return _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks)
+    finally:
+        checkpoints.close()
+
+
+def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks):
+    keys = seed_keys(config)
+    state = compiled.init(keys)
+    done = checkpoints.latest() or 0
+    rows = []
+    if done:
+        state = checkpoints.restore(done, state)
+        rows = [r for r in run.read_rows(METRICS) if int(r["update"]) <= done]
+        log(f"resuming {run.path} from update {done}/{config.num_updates}")
+    chunk_updates = compiled.trainer.chunk_updates
+    batch = config.algo.batch_steps
+    bar = Progress(progress, config.num_updates * batch, done * batch, f"{preset or config.env.id}")
+    compile_seconds = 0.0
+    run_seconds = 0.0
+    chunks = 0
+    trained = 0
+    fns: dict[int, Callable] = {}
+    try:
+        while done < config.num_updates:
+            length = min(chunk_updates, config.num_updates - done)
+            if length not in fns:
+                fn = compiled.chunk if length == chunk_updates else compile_trainer(config, length).chunk
+                start = time.perf_counter()
+                fns[length] = fn.lower(state).compile()
+                compile_seconds += time.perf_counter() - start
+            start = time.perf_counter()
+            state, metrics = fns[length](state)
+            metrics = jax.device_get(metrics)
+            run_seconds += time.perf_counter() - start
+            check_finite(metrics, done, checkpoints.latest())
+            rows.extend(metric_rows(config, metrics, done))
+            done += length
+            run.write_rows(METRICS, rows)
+            checkpoints.save(done, state)
+            chunks += 1
+            returns = metrics["episode_return"][:, -1]
+            trained += length * batch * config.train.seeds
+            bar.update(done * batch, trained / max(run_seconds, 1e-9),
+                       float(np.nanmean(returns)) if np.isfinite(returns).any() else math.nan)
+            if stop_after_chunks is not None and chunks >= stop_after_chunks and done < config.num_updates:
+                bar.close()
+                log(f"stopped at update {done}/{config.num_updates}; `marlax train {run.path}` resumes")
+                return {"finished": False, "update": done}
+    finally:
+        bar.close()
+    previous = run.read_json(SUMMARY)
+    if previous.get("finished"):
+        return previous
+    summary = finish(config, run, preset, compiled.trainer, state, rows, log)
+    summary.update(compile_seconds=round(compile_seconds, 3), train_seconds=round(run_seconds, 3))
+    if run_seconds > 0:
+        summary["env_steps_per_second"] = round(trained / run_seconds, 1)
+    run.write_json(SUMMARY, summary)
+    return summary
+
+
+def evaluate(config: cfg.Config, trainer: algos.Trainer, params: Any, num_episodes: int, mode: str
+             ) -> dict[str, np.ndarray]:
+    """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``)."""
+    keys = seed_keys(config, EVAL_SEED_OFFSET)
+    fn = jax.jit(jax.vmap(lambda p, k: episodes(trainer, p, k, num_episodes, mode)))
+    return jax.device_get(fn(params, keys))
+
+
+def eval_rows(config: cfg.Config, results: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:
+    rows = []
+    for mode, res in results.items():
+        for s in range(config.train.seeds):
+            row = {"seed": config.train.seed + s, "mode": mode, "episodes": res["return"].shape[1],
+                   "return_mean": float(res["return"][s].mean()), "return_std": float(res["return"][s].std())}
+            row.update({k: float(v[s].mean()) for k, v in res.items() if k not in ("return", "agent_return")})
+            rows.append(row)
+    return rows
+
+
+def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
+    """Evaluate the trained policy against uniform random actions; write eval.csv, plot, summary."""
+    from marlax.analysis.plots import learning_curve
+
+    mode = "greedy" if config.train.eval_greedy else "sample"
+    results = {mode: evaluate(config, trainer, state.params, config.train.eval_episodes, mode),
+               "random": evaluate(config, trainer, state.params, config.train.eval_episodes, "random")}
+    run.write_rows(EVAL, eval_rows(config, results))
+    per_seed = results[mode]["return"].mean(axis=1)
+    random_return = float(results["random"]["return"].mean())
+    learning_curve(float_rows(rows), run.plots / "learning_curve.png",
+                   f"{preset or config.env.id}: {config.algo.name}, sharing {config.sharing.scheme}",
+                   random_return=random_return)
+    summary = {
+        "finished": True, "preset": preset, "env": config.env.id, "algo": config.algo.name,
+        "critic": config.algo.critic, "sharing": config.sharing.scheme, "seeds": config.train.seeds,
+        "updates": config.num_updates, "env_steps_per_seed": config.num_updates * config.algo.batch_steps,
+        "eval_mode": mode, "eval_return_mean": float(per_seed.mean()), "eval_return_std": float(per_seed.std()),
+        "eval_return_per_seed": [float(x) for x in per_seed], "random_return_mean": random_return,
+    }
+    log(f"evaluation ({mode}, {config.train.eval_episodes} episodes x {config.train.seeds} seeds): "
+        f"return {summary['eval_return_mean']:.2f} ± {summary['eval_return_std']:.2f}; "
+        f"uniform random policy: {random_return:.2f}")
+    return summary
+
+
+def load_run(run: RunDir) -> tuple[cfg.Config, str, Compiled, Any]:
+    """The config, compiled trainer and latest training state of a run directory."""
+    data = run.require_run().config()
+    preset = data.pop("preset", "")
+    config = cfg.from_dict(data)
+    compiled = compile_trainer(config)
+    checkpoints = Checkpoints(run.checkpoints)
+    try:
+        latest = checkpoints.latest()
+        if latest is None:
+            raise MarlaxError(f"{str(run.path)!r} has no checkpoint yet; run `marlax train {run.path}` first")
+        state = checkpoints.restore(latest, compiled.init(seed_keys(config)))
+    finally:
+        checkpoints.close()
+    return config, preset, compiled, state
