@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -30,7 +31,8 @@ def learning_curve(rows: Sequence[Mapping[str, float]], path: pathlib.Path, titl
     import matplotlib.pyplot as plt
 
     steps, values = seed_curves(rows, key)
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():  # updates in which no episode ended are NaN for every seed
+        warnings.simplefilter("ignore", RuntimeWarning)
         mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
     ax.plot(steps, mean, label=f"mean of {values.shape[0]} seeds")

@@ -1,0 +1,58 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from marlax.algos.actor_critic import Batch, RunnerState, ValueNorm
+from marlax.experiment.runner import compile_trainer, resolve
+from tests.experiment.tiny import TINY
+
+
+def trainer(*overrides):
+    config, _ = resolve(None, TINY + ["algo.gamma=0.5", "algo.gae_lambda=1.0", *overrides])
+    return compile_trainer(config).trainer
+
+
+def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
+    shape = (t, e, n)
+    zeros = jnp.zeros(shape)
+    return Batch(obs=zeros[..., None], critic_in=final_value[..., None] * 0, mask=zeros[..., None] > 0,
+                 action=zeros.astype(jnp.int32), log_prob=zeros, value=value, reward=reward,
+                 terminated=terminated, truncated=truncated, final_critic_in=final_value[..., None],
+                 episode_return=zeros[..., 0], episode_end=terminated)
+
+
+def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
+    tr = trainer()
+    # The critic "network" reads its value straight from the input's last feature.
+    monkeypatch.setattr(tr.policy, "value", lambda params, x: x[..., -1])
+    monkeypatch.setattr(tr.vec, "global_state", lambda state: jnp.zeros((1, 1)))
+    value = jnp.full((2, 1, 1), 10.0)
+    final_value = jnp.full((2, 1, 1), 4.0)
+    reward = jnp.ones((2, 1, 1))
+    last_obs = jnp.full((1, 1, 1), 8.0)
+    runner = RunnerState(None, None, None, last_obs, ValueNorm.create(), None, None)
+    runner = runner.replace(params={"critic": None})
+    for term, trunc, expected_target in [
+        ((True, False), (False, False), 1.0),  # step 0 terminates: no bootstrap
+        ((False, False), (True, False), 1.0 + 0.5 * 4.0),  # step 0 truncated: bootstrap from V(final obs)
+        ((False, False), (False, False), 1.0 + 0.5 * (1.0 + 0.5 * 8.0)),  # no ending: 2-step return to V(last)
+    ]:
+        batch = fake_batch(2, 1, 1, reward, jnp.array(term)[:, None], jnp.array(trunc)[:, None], value,
+                           final_value)
+        adv, target = tr.advantages(runner, batch)
+        assert float(target[0, 0, 0]) == pytest.approx(expected_target)
+        assert float(adv[0, 0, 0]) == pytest.approx(expected_target - 10.0)
+
+
+@pytest.mark.parametrize("overrides", [[], ["algo.name=a2c"], ["algo.critic=centralised", "algo.normalize_values=true"],
+                                       ["sharing.scheme=none"], ["sharing.scheme=full+id"]])
+def test_every_variant_updates_and_stays_finite(overrides):
+    tr = trainer(*overrides)
+    state = jax.jit(tr.init)(jax.random.PRNGKey(0))
+    new, metrics = jax.jit(tr.update)(state)
+    for key in ("policy_loss", "value_loss", "entropy", "grad_norm"):
+        assert np.isfinite(float(metrics[key])), key
+    moved = jax.tree_util.tree_map(lambda a, b: bool(jnp.any(a != b)), state.params, new.params)
+    assert all(jax.tree_util.tree_leaves(moved["critic"]))
+    assert int(new.update) == 1

@@ -1,0 +1,70 @@
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from marlax.algos.actor_critic import Trainer
+from marlax.experiment import runner
+from marlax.experiment.rundir import METRICS, RunDir
+from tests.experiment.tiny import TINY
+
+
+def train(tmp_path, name, overrides=(), **kwargs):
+    config, preset = runner.resolve(None, TINY + list(overrides), seeds=2)
+    run = RunDir(tmp_path / name)
+    summary = runner.train(config, run, preset, progress=False, log=lambda _: None, **kwargs)
+    return run, summary
+
+
+def test_same_seed_gives_identical_metrics(tmp_path):
+    a, _ = train(tmp_path, "a")
+    b, _ = train(tmp_path, "b")
+    assert (a.path / METRICS).read_text() == (b.path / METRICS).read_text()
+    c, _ = train(tmp_path, "c", ["train.seed=5"])
+    assert (a.path / METRICS).read_text() != (c.path / METRICS).read_text()
+
+
+def test_resumed_run_equals_uninterrupted_run(tmp_path):
+    full, summary = train(tmp_path, "full")
+    assert summary["finished"]
+    part, partial = train(tmp_path, "part", stop_after_chunks=1)
+    assert not partial["finished"]
+    rows = part.read_rows(METRICS)
+    assert {int(r["update"]) for r in rows} == {1, 2}
+    # Resume in a fresh process state: config comes from the run directory.
+    config, preset = runner.resolve(None, TINY, seeds=2)
+    resumed = runner.train(config, part, preset, progress=False, log=lambda _: None)
+    assert resumed["finished"]
+    assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
+    assert resumed["eval_return_mean"] == pytest.approx(summary["eval_return_mean"])
+    # A finished run asked to train again changes nothing.
+    before = (part.path / METRICS).read_text()
+    again = runner.train(config, part, preset, progress=False, log=lambda _: None)
+    assert again["finished"] and (part.path / METRICS).read_text() == before
+
+
+def test_run_directory_contents(tmp_path):
+    run, summary = train(tmp_path, "r")
+    for name in ("config.yaml", "metrics.csv", "eval.csv", "summary.json", "plots/learning_curve.png"):
+        assert (run.path / name).is_file(), name
+    assert list(run.checkpoints.iterdir())
+    modes = {r["mode"] for r in run.read_rows("eval.csv")}
+    assert modes == {"sample", "random"}
+    assert summary["seeds"] == 2 and len(summary["eval_return_per_seed"]) == 2
+    assert np.isfinite(summary["random_return_mean"])
+
+
+def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
+    original = Trainer.update
+
+    def poisoned(self, state):
+        state, metrics = original(self, state)
+        metrics["policy_loss"] = jnp.where(state.update > 2, jnp.nan, metrics["policy_loss"])
+        return state, metrics
+
+    monkeypatch.setattr(Trainer, "update", poisoned)
+    config, preset = runner.resolve(None, TINY, seeds=2)
+    run = RunDir(tmp_path / "nan")
+    with pytest.raises(runner.TrainingDiverged, match="policy_loss became non-finite at update 3"):
+        runner.train(config, run, preset, progress=False, log=lambda _: None)
+    assert runner.Checkpoints(run.checkpoints).latest() == 2
+    assert max(int(r["update"]) for r in run.read_rows(METRICS)) == 2

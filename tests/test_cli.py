@@ -1,0 +1,78 @@
+import json
+
+import pytest
+
+from marlax.cli import main
+from tests.experiment.tiny import TINY
+
+
+def run_cli(capsys, *args):
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def sets(overrides):
+    return [arg for o in overrides for arg in ("--set", o)]
+
+
+def test_envs_and_presets_list(capsys):
+    code, out, _ = run_cli(capsys, "envs")
+    assert code == 0 and "simple_spread-v3" in out
+    code, out, _ = run_cli(capsys, "presets")
+    assert code == 0 and "ippo_spread" in out
+    code, out, _ = run_cli(capsys, "envs", "--options", "simple_spread-v3")
+    assert code == 0 and "num_agents" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["train", "ippo_sprad"], "did you mean: ippo_spread"),
+        (["train", "--set", "env.id=simple_spred-v3"], "did you mean: simple_spread-v3"),
+        (["train", "--set", "algo.lrr=3"], "did you mean: lr"),
+        (["train", "--set", "algo.lr=abc"], "expected a number"),
+        (["train", "--set", "train.seeds=0"], "train.seeds must be >= 1"),
+        (["train", "--seeds", "-1"], "train.seeds must be >= 1"),
+        (["eval", "/nonexistent/run"], "does not exist"),
+        (["envs", "--options", "nope-v0"], "unknown environment"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(capsys, args, message):
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_not_a_run_directory_and_nothing_is_overwritten(capsys, tmp_path):
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("precious")
+    code, _, err = run_cli(capsys, "eval", str(folder))
+    assert code == 2 and "not a marlax run directory" in err
+    code, _, err = run_cli(capsys, "train", str(folder))
+    assert code == 2 and "not a marlax run directory" in err
+    code, _, err = run_cli(capsys, "train", "--run-dir", str(folder), *sets(TINY))
+    assert code == 2 and "not empty" in err
+    assert (folder / "keep.txt").read_text() == "precious" and sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
+
+
+def test_train_eval_render_resume(capsys, tmp_path):
+    run = tmp_path / "run"
+    code, out, _ = run_cli(capsys, "train", "--run-dir", str(run), "--seeds", "2", "--quiet", *sets(TINY))
+    assert code == 0, out
+    assert "uniform random policy" in out
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["finished"] and summary["seeds"] == 2
+    code, out, _ = run_cli(capsys, "eval", str(run), "--episodes", "3")
+    assert code == 0 and set(json.loads(out)) == {"sample", "random"}
+    code, out, _ = run_cli(capsys, "render", str(run), "--gif")
+    assert code == 0 and (run / "videos" / "episode.gif").stat().st_size > 1000
+    code, _, err = run_cli(capsys, "train", str(run), "--set", "algo.lr=1")
+    assert code == 2 and "resumed with its own config" in err
+    metrics = (run / "metrics.csv").read_text()
+    code, out, _ = run_cli(capsys, "train", str(run), "--quiet")
+    assert code == 0 and (run / "metrics.csv").read_text() == metrics
+    code, _, err = run_cli(capsys, "train", "--run-dir", str(run), *sets(TINY))
+    assert code == 2 and "already holds a run" in err
