@@ -1,0 +1,85 @@
+"""Wrappers on a tiny counting world whose every transition is known."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.wrappers import AgentId, AutoReset, EpisodeStats, TimeLimit, VecEnv, base_state
+
+
+@struct.dataclass
+class CountState(EnvState):
+    total: jax.Array
+
+
+class Counter(MultiAgentEnv):
+    """Two agents add their actions to a running total; the episode terminates at total >= 6."""
+
+    def __init__(self, start: int = 0):
+        self.start = start
+        self.spec = EnvSpec("counter", 2, (1, 1), (Discrete(3), Discrete(3)), (0, 0), 0, True, 2)
+
+    def observe(self, state):
+        return jnp.full((2, 1), state.total, jnp.float32)
+
+    def reset(self, key):
+        state = CountState(step=jnp.zeros((), jnp.int32), total=jnp.asarray(self.start, jnp.int32))
+        return self.observe(state), state
+
+    def step(self, key, state, actions):
+        state = CountState(step=state.step + 1, total=state.total + actions.sum())
+        reward = jnp.full((2,), actions.sum(), jnp.float32)
+        return self.observe(state), state, reward, state.total >= 6, jnp.zeros((), bool), {}
+
+
+def test_time_limit_truncates_and_never_terminates():
+    env = TimeLimit(Counter(), 3)
+    assert env.spec.episode_limit == 3
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    flags = []
+    for _ in range(3):
+        obs, state, _, term, trunc, _ = env.step(jax.random.PRNGKey(0), state, jnp.array([0, 0]))
+        flags.append((bool(term), bool(trunc)))
+    assert flags == [(False, False), (False, False), (False, True)]
+    # A step that terminates at the limit is terminated, not truncated.
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    for _ in range(2):
+        obs, state, *_ = env.step(jax.random.PRNGKey(0), state, jnp.array([1, 1]))
+    _, _, _, term, trunc, _ = env.step(jax.random.PRNGKey(0), state, jnp.array([1, 1]))
+    assert bool(term) and not bool(trunc)
+
+
+def test_episode_stats_and_auto_reset():
+    env = AutoReset(EpisodeStats(Counter()))
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
+    returns, ends = [], []
+    for _ in range(4):
+        obs, state, reward, term, trunc, info = step(jax.random.PRNGKey(0), state, jnp.array([1, 1]))
+        returns.append(float(info["episode_return"][0]))
+        ends.append(bool(info["episode_end"]))
+    # Totals 2, 4, 6 (terminates), then a fresh episode: 2.
+    assert returns == [2.0, 4.0, 6.0, 2.0]
+    assert ends == [False, False, True, False]
+    assert float(info["final_obs"][0, 0]) == 2.0 and int(base_state(state).total) == 2
+
+
+def test_agent_id_appends_one_hot():
+    env = AgentId(Counter(start=5))
+    obs, _ = env.reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(obs, [[5, 1, 0], [5, 0, 1]])
+    assert env.spec.obs_dim == 3
+
+
+def test_vec_env_resets_only_finished_copies():
+    vec = VecEnv(EpisodeStats(Counter()), 2)
+    obs, state = vec.reset(jax.random.PRNGKey(0))
+    actions = jnp.array([[2, 2], [0, 1]])
+    for _ in range(2):
+        obs, state, reward, term, trunc, info = vec.step(jax.random.PRNGKey(0), state, actions)
+    # Copy 0 reached 8 >= 6 and restarted; copy 1 is at 2.
+    np.testing.assert_array_equal(np.asarray(term), [True, False])
+    np.testing.assert_array_equal(np.asarray(base_state(state).total), [0, 2])
+    np.testing.assert_array_equal(np.asarray(info["final_obs"][:, 0, 0]), [8, 2])
