@@ -240,7 +240,7 @@ def coerce(value: Any, annotation: Any, what: str) -> Any:
         if args:
             if len(args) != len(value):
                 raise MarlaxError(f"{what}: expected {len(args)} values, got {len(value)}")
-            return tuple(coerce(v, a, what) for v, a in zip(args, value, strict=True))
+            return tuple(coerce(v, a, what) for v, a in zip(value, args, strict=True))
         return tuple(value)
     if annotation is bool:
         if isinstance(value, bool):

@@ -1,7 +1,8 @@
 """YAML presets: named overrides of the config defaults, one per paper experiment.
 
 A preset file's first line is a ``# description`` comment; its body is a nested
-mapping of config fields to override. Presets never define defaults of their
+mapping of config fields to override. A top-level ``base: NAME`` key applies
+preset ``NAME`` first, so shared learner settings are written once. Presets never define defaults of their
 own: those live in :mod:`marlax.experiment.config`.
 """
 
@@ -13,6 +14,7 @@ from typing import Any
 import yaml
 
 from marlax.errors import MarlaxError, suggest
+from marlax.experiment.config import merge
 
 DEFAULT_PRESET = "ippo_spread"
 
@@ -39,4 +41,9 @@ def load(name: str) -> dict[str, Any]:
     data = yaml.safe_load((_folder() / f"{name}.yaml").read_text()) or {}
     if not isinstance(data, dict):
         raise MarlaxError(f"preset {name!r} is not a mapping of config sections")
+    base = data.pop("base", None)
+    if base is not None:
+        if base == name:
+            raise MarlaxError(f"preset {name!r} names itself as its base")
+        data = merge(load(base), data)
     return data

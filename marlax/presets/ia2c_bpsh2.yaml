@@ -1,0 +1,7 @@
+# SePS BPS-h (2): per-colour observation permutation, 30 agents in 3 colours; A2C of the paper, full sharing
+base: a2c_seps
+env:
+  id: bps_h-v0
+  options: {groups: [10, 10, 10]}
+sharing:
+  scheme: full

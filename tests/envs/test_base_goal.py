@@ -1,0 +1,278 @@
+"""Two-robot base/goal coordination, grid and pixel arena: rules, features and invariants."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import marlax
+from marlax.envs.grid import base_goal as bg
+from marlax.errors import MarlaxError
+from tests.envs.conformance import check_env
+
+UP, DOWN, LEFT, RIGHT = bg.UP, bg.DOWN, bg.LEFT, bg.RIGHT
+T = 24
+PROPERTY = settings(max_examples=15, deadline=None, derandomize=True, database=None)
+
+
+@functools.cache
+def grid():
+    return marlax.make("base_goal-v0")
+
+
+@functools.cache
+def arena():
+    return marlax.make("base_goal_continuous-v0", num_headings=8, speeds=(10.0, 5.0))
+
+
+@functools.cache
+def stepper(env):
+    return jax.jit(env.step)
+
+
+def at(env, pos, step=0):
+    return bg.BaseGoalState(step=jnp.asarray(step, jnp.int32), pos=jnp.asarray(pos, jnp.float32))
+
+
+def move(env, state, actions):
+    return stepper(env)(jax.random.PRNGKey(0), state, jnp.asarray(actions, jnp.int32))
+
+
+@functools.cache
+def rollout(env):
+    """``(start pos [2, 2], actions [T, 2]) -> (pos [T+1, 2, 2], reward [T, 2], terminated [T], info)``."""
+
+    def run(pos, actions):
+        def body(state, act):
+            _, new, reward, terminated, _, info = env.step(jax.random.PRNGKey(0), state, act)
+            return new, (new.pos, reward, terminated, info)
+
+        _, (traj, reward, terminated, info) = jax.lax.scan(body, at(env, pos), actions)
+        return jnp.concatenate([pos[None], traj]), reward, terminated, info
+
+    return jax.jit(run)
+
+
+def test_conformance_grid():
+    check_env(marlax.make("base_goal-v0", max_steps=20))
+
+
+def test_conformance_arena():
+    check_env(marlax.make("base_goal_continuous-v0", max_steps=20, num_headings=8, start_noise=3.0,
+                          move_noise=1.0, observation="critic", task="return"))
+
+
+def test_spec():
+    for env in (grid(), arena()):
+        assert env.spec.num_agents == 2 and env.spec.agent_types == (0, 0) and env.spec.shared_reward
+        assert env.spec.obs_dim == env.spec.state_dim == 10
+    assert grid().spec.action_dim == 4 and arena().spec.action_dim == 16
+    assert marlax.make("base_goal_continuous-v0").spec.action_dim == 4
+    assert marlax.make("base_goal-v0", observation="critic").spec.obs_dim == 3
+
+
+def test_bad_options():
+    with pytest.raises(MarlaxError, match="task"):
+        marlax.make("base_goal_continuous-v0", task="sideways")
+    with pytest.raises(MarlaxError, match="observation"):
+        marlax.make("base_goal-v0", observation="pixels")
+    with pytest.raises(MarlaxError, match="bases"):
+        marlax.make("base_goal-v0", bases=[[1, 1]])
+    with pytest.raises(MarlaxError, match="goals"):
+        marlax.make("base_goal-v0", goals=[[1, 1], [40, 1]])
+    with pytest.raises(MarlaxError, match="num_headings"):
+        marlax.make("base_goal_continuous-v0", num_headings=6)
+
+
+def test_table1_and_critic_features_at_the_start():
+    obs, state = grid().reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(state.pos, [[7, 7], [7, 21]])
+    phi = np.array([7, 7, 14, 7, 7, -7, 14, -7, 0, 14]) / 30
+    np.testing.assert_allclose(grid().global_state(state), phi, rtol=1e-6)
+    np.testing.assert_allclose(obs[0], phi, rtol=1e-6)
+    # Robot 1 sees itself as the 1st agent.
+    np.testing.assert_allclose(obs[1], np.array([7, -7, 14, -7, 7, 7, 14, 7, 0, -14]) / 30, rtol=1e-6)
+    raw = bg.BaseGoal(observation="critic", normalize=False, self_first=False)
+    obs, state = raw.reset(jax.random.PRNGKey(0))
+    critic = [np.sqrt(98), np.sqrt(245), 14]
+    np.testing.assert_allclose(obs, [critic, critic], rtol=1e-6)
+    np.testing.assert_allclose(raw.global_state(state), critic, rtol=1e-6)
+    pos = bg.BaseGoal(observation="position")
+    expected = np.array([[7, 7, 7, 21], [7, 21, 7, 7]]) / 30
+    np.testing.assert_allclose(pos.reset(jax.random.PRNGKey(0))[0], expected, rtol=1e-6)
+
+
+def test_grid_moves_and_edges():
+    state = at(grid(), [[0, 5], [10, 29]])
+    _, new, reward, terminated, *_ = move(grid(), state, [LEFT, UP])
+    np.testing.assert_array_equal(new.pos, state.pos)
+    np.testing.assert_array_equal(reward, [-1, -1])
+    _, new, *_ = move(grid(), state, [RIGHT, DOWN])
+    np.testing.assert_array_equal(new.pos, [[1, 5], [10, 28]])
+
+
+def test_grid_collision_and_pass():
+    state = at(grid(), [[10, 10], [12, 10]])
+    _, new, reward, terminated, truncated, info = move(grid(), state, [RIGHT, LEFT])
+    np.testing.assert_array_equal(reward, [-100, -100])
+    assert bool(terminated) and bool(info["collision"]) and not bool(truncated)
+    # On the grid robots that swap cells pass each other (the paper counts only a shared cell).
+    _, new, reward, terminated, *_ = move(grid(), at(grid(), [[10, 10], [11, 10]]), [RIGHT, LEFT])
+    np.testing.assert_array_equal(new.pos, [[11, 10], [10, 10]])
+    assert not bool(terminated) and float(reward[0]) == -1
+
+
+def test_grid_goal_radius():
+    # Diagonal neighbour (distance sqrt 2) of goal 2, and goal 1 itself: success with either assignment.
+    _, _, reward, terminated, _, info = move(grid(), at(grid(), [[20, 16], [14, 13]]), [DOWN, UP])
+    assert bool(terminated) and bool(info["success"]) and float(reward[1]) == 10
+    # Distance exactly 2 is not "less than two".
+    _, _, reward, terminated, *_ = move(grid(), at(grid(), [[14, 11], [21, 11]]), [UP, UP])
+    assert not bool(terminated) and float(reward[0]) == -1
+    exact = bg.BaseGoal(goal_radius=1.0)
+    _, _, _, terminated, *_ = jax.jit(exact.step)(jax.random.PRNGKey(0), at(exact, [[14, 13], [20, 14]]),
+                                                  jnp.array([UP, RIGHT]))
+    assert bool(terminated)
+
+
+def test_grid_shortest_paths_solve_the_task():
+    # Robot 0: 7 right, 7 up to goal 1, then paces; robot 1: 14 right, 6 down into goal 2's radius.
+    a0 = [RIGHT] * 7 + [UP] * 7 + [UP, DOWN] * 5
+    a1 = [RIGHT] * 14 + [DOWN] * 10
+    env = grid()
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    total, steps = 0.0, 0
+    for act in zip(a0, a1, strict=True):
+        _, state, reward, terminated, truncated, info = move(env, state, act)
+        total += float(reward[0])
+        steps += 1
+        if terminated:
+            break
+    assert steps == 20 and bool(info["success"]) and total == -19 + 10
+    np.testing.assert_array_equal(state.pos, [[14, 14], [21, 15]])
+
+
+def test_time_limit_truncates():
+    _, _, _, terminated, truncated, _ = move(grid(), at(grid(), [[0, 0], [29, 29]], step=99), [UP, DOWN])
+    assert bool(truncated) and not bool(terminated)
+
+
+def test_arena_tasks_and_moves():
+    env = bg.BaseGoalContinuous(task="return")
+    _, state = env.reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(state.pos, [[200, 200], [300, 200]])
+    np.testing.assert_array_equal(env.targets, [[100, 100], [100, 300]])
+    # Heading 5 is the up-right diagonal; the second robot would leave the arena.
+    _, new, *_ = move(arena(), at(arena(), [[100, 100], [395, 200]]), [5, RIGHT])
+    diagonal = 100 + 10 / np.sqrt(2)
+    np.testing.assert_allclose(new.pos, [[diagonal, diagonal], [395, 200]], rtol=1e-6)
+    _, new, *_ = move(arena(), at(arena(), [[100, 100], [50, 50]]), [8 + UP, 8 + LEFT])  # the 5 px speed
+    np.testing.assert_allclose(new.pos, [[100, 105], [45, 50]])
+
+
+def test_arena_success_and_collisions():
+    env = arena()
+    _, _, reward, terminated, _, info = move(env, at(env, [[200, 194], [296, 210]]), [UP, DOWN])
+    assert bool(terminated) and bool(info["success"]) and float(reward[0]) == 100  # 4 px from each landmark
+    _, _, reward, terminated, *_ = move(env, at(env, [[200, 185], [290, 200]]), [UP, RIGHT])
+    assert not bool(terminated) and float(reward[0]) == -1  # exactly 5 px away is not inside
+    # Head-on robots that would swap places collide on the way.
+    _, new, reward, terminated, _, info = move(env, at(env, [[150, 150], [160, 150]]), [RIGHT, LEFT])
+    assert bool(terminated) and bool(info["collision"]) and float(reward[1]) == -1000
+    endpoint = bg.BaseGoalContinuous(swept_collision=False)
+    out = jax.jit(endpoint.step)(jax.random.PRNGKey(0), at(endpoint, [[150, 150], [160, 150]]),
+                                 jnp.array([RIGHT, LEFT]))
+    assert not bool(out[3])
+    # Ending exactly 10 px apart is not a collision.
+    _, _, _, terminated, *_ = move(env, at(env, [[150, 150], [150, 180]]), [UP, DOWN])
+    assert not bool(terminated)
+
+
+def test_noise_moves_robots_off_the_lattice():
+    env = bg.BaseGoalContinuous(start_noise=3.0, move_noise=1.0)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(1))
+    assert np.all(np.abs(np.asarray(state.pos) - env.start) <= 3.0) and not np.allclose(state.pos, env.start)
+    _, new, *_ = jax.jit(env.step)(jax.random.PRNGKey(2), state, jnp.array([UP, UP]))
+    step = np.asarray(new.pos - state.pos)
+    assert not np.allclose(step, [[0, 10], [0, 10]]) and np.allclose(step, [[0, 10], [0, 10]], atol=5.0)
+
+
+starts = st.tuples(*[st.integers(0, 29)] * 4).filter(lambda p: p[:2] != p[2:])
+
+
+@PROPERTY
+@given(start=starts, actions=st.lists(st.integers(0, 3), min_size=2 * T, max_size=2 * T))
+def test_grid_invariants(start, actions):
+    env = grid()
+    actions = np.asarray(actions, np.int32).reshape(T, 2)
+    pos, reward, terminated, info = jax.device_get(
+        rollout(env)(jnp.asarray(start, jnp.float32).reshape(2, 2), jnp.asarray(actions))
+    )
+    goals = env.goals
+    for t in range(T):
+        p, q = pos[t], pos[t + 1]
+        assert np.all((q >= 0) & (q <= 29)) and np.all(q == np.round(q)), "robots stay on grid cells"
+        step = bg.HEADINGS[actions[t]]
+        stayed = np.all(q == p, axis=-1)
+        np.testing.assert_array_equal(q[~stayed], (p + step)[~stayed])
+        for target in (p + step)[stayed]:
+            assert target.min() < 0 or target.max() > 29, "only a move off the grid fails"
+        assert reward[t, 0] == reward[t, 1], "the reward is the team's"
+        same = bool(np.all(q[0] == q[1]))
+        d = np.linalg.norm(q[:, None] - goals[None], axis=-1) < 2
+        reached = (d[0, 0] and d[1, 1]) or (d[0, 1] and d[1, 0])
+        expected = -100 if same else (10 if reached else -1)
+        assert reward[t, 0] == expected and bool(terminated[t]) == (expected != -1)
+        assert bool(info["collision"][t]) == same
+        if terminated[t]:
+            break
+
+
+@PROPERTY
+@given(
+    start=st.tuples(*[st.floats(0, 400, width=32)] * 4),
+    actions=st.lists(st.integers(0, 15), min_size=2 * T, max_size=2 * T),
+)
+def test_arena_invariants(start, actions):
+    env = arena()
+    actions = np.asarray(actions, np.int32).reshape(T, 2)
+    pos, reward, terminated, info = jax.device_get(
+        rollout(env)(jnp.asarray(start, jnp.float32).reshape(2, 2), jnp.asarray(actions))
+    )
+    for t in range(T):
+        p, q = pos[t], pos[t + 1]
+        assert np.all((q >= 0) & (q <= 400)), "robots stay in the arena"
+        length = np.linalg.norm(q - p, axis=-1)
+        speed = np.where(actions[t] < 8, 10.0, 5.0)
+        assert np.all(np.isclose(length, 0, atol=1e-3) | np.isclose(length, speed, atol=1e-3))
+        # Closest approach while both move straight, sampled finely.
+        frac = np.linspace(0, 1, 401)[:, None]
+        gap = np.linalg.norm((p[0] - p[1]) + frac * ((q[0] - q[1]) - (p[0] - p[1])), axis=-1).min()
+        collision = bool(info["collision"][t])
+        if gap < 9.99:
+            assert collision
+        if collision:
+            assert gap < 10.01 and reward[t, 0] == -1000
+        if not terminated[t]:
+            assert reward[t, 0] == -1
+        if terminated[t]:
+            break
+
+
+def test_render():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for env in (grid(), arena()):
+        fig, ax = plt.subplots()
+        env.render(env.reset(jax.random.PRNGKey(0))[1], ax)
+        assert "step 0" in ax.get_title()
+        plt.close(fig)
