@@ -104,6 +104,23 @@ class Batch:
     episode_end: jax.Array
 
 
+@struct.dataclass
+class Sample:
+    """What the loss needs of each step, ``[M, N, ...]`` in a minibatch.
+
+    ``critic_in`` is None for an independent critic, which reads ``obs``.
+    """
+
+    obs: jax.Array
+    critic_in: jax.Array | None
+    mask: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    advantage: jax.Array
+    target: jax.Array
+
+
 def build_env(env: MultiAgentEnv, assignment: Assignment) -> MultiAgentEnv:
     """The training view of ``env``: agent ids if the scheme asks for them, episode statistics."""
     if assignment.agent_id:
@@ -199,13 +216,14 @@ class Trainer:
         _, adv = jax.lax.scan(backward, jnp.zeros_like(last_value), (delta, done.astype(jnp.float32)), reverse=True)
         return adv, adv + batch.value
 
-    def loss(self, params, norm: ValueNorm, mb: Batch, adv: jax.Array, target: jax.Array):
+    def loss(self, params, norm: ValueNorm, mb: Sample):
         """Policy, value and entropy loss on a minibatch ``[M, N, ...]``."""
         algo = self.config.algo
+        adv, target = mb.advantage, mb.target
         dist = self.policy.dist(params["actor"], mb.obs, mb.mask)
         log_prob = dist.log_prob(mb.action)
         entropy = dist.entropy().mean()
-        value = self.policy.value(params["critic"], mb.critic_in)
+        value = self.policy.value(params["critic"], mb.obs if mb.critic_in is None else mb.critic_in)
         old_value = mb.value
         if algo.normalize_values:
             target, old_value = norm.normalize(target), norm.normalize(old_value)
@@ -234,7 +252,9 @@ class Trainer:
         norm = runner.value_norm.update(target) if algo.normalize_values else runner.value_norm
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
         batch_size = algo.num_envs * algo.num_steps
-        flat = jax.tree_util.tree_map(lambda x: x.reshape(batch_size, *x.shape[2:]), (batch, adv, target))
+        samples = Sample(batch.obs, batch.critic_in if self.centralised else None, batch.mask, batch.action,
+                         batch.log_prob, batch.value, adv, target)
+        flat = jax.tree_util.tree_map(lambda x: x.reshape(batch_size, *x.shape[2:]), samples)
 
         def epoch(carry, _):
             params, opt_state, key = carry
@@ -246,7 +266,7 @@ class Trainer:
 
             def minibatch(carry, mb):
                 params, opt_state = carry
-                grads, info = jax.grad(self.loss, has_aux=True)(params, norm, *mb)
+                grads, info = jax.grad(self.loss, has_aux=True)(params, norm, mb)
                 updates, opt_state = self.tx.update(grads, opt_state, params)
                 info["grad_norm"] = optax.global_norm(grads)
                 return (optax.apply_updates(params, updates), opt_state), info

@@ -54,13 +54,13 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     obs, state = jax.jit(env.reset)(key)
     assert obs.shape == (n, d), (obs.shape, (n, d))
     assert obs.dtype == jnp.float32
-    mask = env.action_mask(state)
+    mask = jax.jit(env.action_mask)(state)
     assert mask.shape == (n, spec.action_dim) and mask.dtype == jnp.bool_
     assert bool(jnp.all(jnp.any(mask, axis=-1))), "every agent needs at least one valid action"
-    assert env.global_state(state).shape == (spec.state_dim,)
-    assert np.allclose(env.observe(state), obs)
+    assert jax.jit(env.global_state)(state).shape == (spec.state_dim,)
+    assert np.allclose(jax.jit(env.observe)(state), obs)
 
-    actions = random_actions(env, key, state)
+    actions = jax.jit(random_actions, static_argnums=0)(env, key, state)
     obs2, state2, reward, terminated, truncated, info = jax.jit(env.step)(key, state, actions)
     assert obs2.shape == (n, d) and reward.shape == (n,)
     assert terminated.shape == () and truncated.shape == ()
@@ -69,8 +69,9 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     for leaf in jax.tree_util.tree_leaves(info):
         assert isinstance(leaf, jax.Array)
 
-    traj_a = jax.jit(rollout, static_argnums=(0, 2))(env, key, num_steps)
-    traj_b = jax.jit(rollout, static_argnums=(0, 2))(env, key, num_steps)
+    run = jax.jit(rollout, static_argnums=(0, 2))
+    traj_a = run(env, key, num_steps)
+    traj_b = run(env, key, num_steps)
     for a, b in zip(jax.tree_util.tree_leaves(traj_a), jax.tree_util.tree_leaves(traj_b), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     obs_t, reward_t, term_t, trunc_t, final_t = traj_a
@@ -87,6 +88,6 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     vec = VecEnv(env, batch)
     vobs, vstate = jax.jit(vec.reset)(key)
     assert vobs.shape == (batch, n, d)
-    vact = jax.vmap(lambda k, s: random_actions(env, k, s))(jax.random.split(key, batch), vstate)
+    vact = jax.jit(jax.vmap(lambda k, s: random_actions(env, k, s)))(jax.random.split(key, batch), vstate)
     out = jax.jit(vec.step)(key, vstate, vact)
     assert out[0].shape == (batch, n, d) and out[2].shape == (batch, n) and out[3].shape == (batch,)
