@@ -1,0 +1,159 @@
+"""Blind particle spread (BPS, BPS-h) of the SePS paper: colour groups each seek their own landmark."""
+
+from __future__ import annotations
+
+import random
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlax.envs.core import Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.particle import physics
+from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.render import draw_particles, palette
+from marlax.errors import MarlaxError
+
+AGENT_SIZE = 0.15
+LANDMARK_SIZE = 0.05
+AGENT_SPAWN = 1.0
+LANDMARK_SPAWN = 3.0
+
+
+def colour_permutation(colour: int, size: int) -> np.ndarray:
+    """The fixed BPS-h permutation of colour ``colour``: ``obs = x[perm]``.
+
+    It is the shuffle ``random.Random(colour)`` applies to a list of ``size``
+    items, so it is the same on every machine and run, and differs between colours.
+    """
+    order = list(range(size))
+    random.Random(colour).shuffle(order)
+    return np.asarray(order, np.int32)
+
+
+class BlindSpread(MultiAgentEnv):
+    """Agents in colour groups; each must reach the landmark of its colour, which it cannot see.
+
+    ``groups[k]`` agents have colour ``k`` (agents ``0..N-1`` in group order,
+    ``N = sum(groups)``) and there is one landmark per colour (``K =
+    len(groups)``). Agents (radius 0.15) do not collide; they start uniform in
+    ``(-1, 1)^2`` and landmarks uniform in ``(-3, 3)^2``. Motion follows the
+    MPE particle physics with discrete moves (no-op, left, right, down, up).
+
+    State (:class:`~marlax.envs.particle.physics.ParticleState`), with ``E = N + K``:
+        step ``[]`` int32; pos ``[E, 2]`` float32 (agents, then landmark of
+        colour ``0..K-1``); vel ``[E, 2]`` float32.
+
+    Observation ``[N, 4 + 2K]`` float32: own velocity ``[2]``, own position
+    ``[2]``, every landmark's position relative to the agent ``[K, 2]`` in
+    colour order. Nothing reveals the agent's colour or other agents. With
+    ``permute_obs`` (BPS-h) the vector of an agent of colour ``c`` is
+    reordered by the fixed permutation ``colour_permutation(c, D)``, so each
+    colour has its own observation space.
+
+    Reward ``[N]``: minus the distance from each agent to its own colour's
+    landmark, after the move (not shared). Episodes never terminate and are
+    truncated once ``step >= max_cycles`` (25 by default, MPE's episode length).
+
+    ``global_state`` ``[4N + 2K]``: agent positions ``[N, 2]``, agent
+    velocities ``[N, 2]`` and landmark positions ``[K, 2]``, flattened (compact,
+    unlike the concatenated observations, for worlds with hundreds of agents).
+    ``info["mean_distance"]`` is the mean distance to the own landmark.
+    ``agent_types`` are the colours. ``entities`` kinds: 0 agent, ``1 + k``
+    landmark of colour ``k``.
+    """
+
+    def __init__(
+        self,
+        groups: tuple[int, ...] = (5, 5, 5),
+        permute_obs: bool = False,
+        max_cycles: int = 25,
+    ):
+        groups = tuple(int(g) for g in groups)
+        if not groups or any(g < 1 for g in groups):
+            raise MarlaxError(
+                f"bps: groups must be a non-empty list of positive agent counts, got {list(groups)}"
+            )
+        if max_cycles < 1:
+            raise MarlaxError(f"bps: max_cycles must be at least 1, got {max_cycles}")
+        self.groups = groups
+        self.permute = bool(permute_obs)
+        self.max_cycles = int(max_cycles)
+        k = len(groups)
+        n = sum(groups)
+        self.n, self.k = n, k
+        self.colour = np.repeat(np.arange(k), groups).astype(np.int32)  # [N]
+        self.bodies = physics.Bodies.make(
+            size=[AGENT_SIZE] * n + [LANDMARK_SIZE] * k,
+            movable=[True] * n + [False] * k,
+            collide=[False] * (n + k),
+        )
+        self.spawn = np.asarray([AGENT_SPAWN] * n + [LANDMARK_SPAWN] * k)
+        obs_size = 4 + 2 * k
+        self.perm = np.stack([colour_permutation(int(c), obs_size) for c in self.colour])  # [N, D]
+        self.spec = EnvSpec(
+            name="bps_h-v0" if self.permute else "bps-v0",
+            num_agents=n,
+            obs_sizes=(obs_size,) * n,
+            action_spaces=(Discrete(physics.NUM_MOVES),) * n,
+            agent_types=tuple(int(c) for c in self.colour),
+            episode_limit=self.max_cycles,
+            shared_reward=False,
+            state_dim=4 * n + 2 * k,
+        )
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
+        e = self.bodies.num_entities
+        pos = physics.uniform_positions(key, self.spawn)
+        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((e, 2), jnp.float32))
+        return self.observe(state), state
+
+    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
+        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, False)
+        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
+        obs = self.observe(state)
+        distance = self.distance(state)
+        terminated = jnp.zeros((), jnp.bool_)
+        truncated = state.step >= self.max_cycles
+        return obs, state, -distance, terminated, truncated, {"mean_distance": jnp.mean(distance)}
+
+    def distance(self, state: ParticleState) -> jax.Array:
+        """``[N]``: each agent's distance to the landmark of its colour."""
+        own = state.pos[self.n + self.colour]  # [N, 2] static gather
+        d = own - state.pos[: self.n]
+        return jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+
+    def observe(self, state: ParticleState) -> jax.Array:
+        n, k = self.n, self.k
+        px, py = state.pos[:, 0], state.pos[:, 1]  # [E]; x and y apart vectorise better
+        lx, ly = px[n:] - px[:n, None], py[n:] - py[:n, None]  # [N, K] landmark minus agent
+        rel = jnp.stack([lx, ly], axis=-1).reshape(n, 2 * k)
+        obs = jnp.concatenate([state.vel[:n], state.pos[:n], rel], axis=-1)  # [N, D]
+        if not self.permute:
+            return obs
+        # Agents of a colour are contiguous: permute each colour's block of rows by its columns.
+        blocks, start = [], 0
+        for c, count in enumerate(self.groups):
+            blocks.append(obs[start : start + count][:, colour_permutation(c, obs.shape[1])])
+            start += count
+        return jnp.concatenate(blocks, axis=0)
+
+    def global_state(self, state: ParticleState) -> jax.Array:
+        n = self.n
+        return jnp.concatenate(
+            [state.pos[:n].reshape(-1), state.vel[:n].reshape(-1), state.pos[n:].reshape(-1)]
+        )
+
+    def entities(self, state: ParticleState) -> Entities:
+        kind = np.concatenate([np.zeros(self.n, np.int32), 1 + np.arange(self.k, dtype=np.int32)])
+        return Entities(pos=state.pos, vel=state.vel, kind=jnp.asarray(kind))
+
+    def render(self, state: ParticleState, ax) -> None:
+        colours = palette(self.k)
+        agent_colours = [colours[c] for c in self.colour]
+        # Landmarks are small; draw them as rings three times their radius so they stay visible.
+        sizes = np.concatenate([self.bodies.size[: self.n], 3 * self.bodies.size[self.n :]])
+        filled = [True] * self.n + [False] * self.k
+        draw_particles(
+            ax, np.asarray(state.pos), sizes, agent_colours + colours, filled, f"step {int(state.step)}"
+        )

@@ -1,0 +1,148 @@
+"""Cooperative navigation (MPE ``simple_spread_v3``): N agents cover N landmarks."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlax.envs.core import Box, Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.particle import physics
+from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.render import AGENT_BLUE, LANDMARK_GREY, draw_particles
+from marlax.errors import MarlaxError
+
+AGENT_SIZE = 0.15
+LANDMARK_SIZE = 0.05
+OCCUPIED_RADIUS = 0.1
+
+
+class SimpleSpread(MultiAgentEnv):
+    """N agents and N landmarks; agents spread out to cover every landmark without colliding.
+
+    Rules, rewards and observations are those of mpe2's ``simple_spread_v3``
+    (full observability, no curriculum, no early termination).
+
+    State (:class:`~marlax.envs.particle.physics.ParticleState`), with ``E = 2N``:
+        step ``[]`` int32; pos ``[E, 2]`` float32 (agents ``0..N-1``, then
+        landmarks); vel ``[E, 2]`` float32.
+
+    Observation ``[N, 6N]`` float32, per agent ``i``, in this order:
+        own velocity ``[2]``; own position ``[2]``; landmark positions relative
+        to ``i`` ``[N, 2]``; other agents' positions relative to ``i`` ``[N-1, 2]``
+        (agent order, ``i`` skipped); communication of the other agents
+        ``[N-1, 2]`` (always zero: agents are silent).
+
+    Actions: ``[N]`` int32 in ``0..4`` (no-op, left, right, down, up), or with
+    ``continuous_actions`` ``[N, 5]`` float32 clipped to ``[0, 1]`` where the
+    force is ``(a[2] - a[1], a[4] - a[3]) * 5``.
+
+    Reward ``[N]``: ``(1 - local_ratio) * global + local_ratio * local_i`` with
+    ``global = -sum_l min_i |p_i - l|`` and ``local_i = -(number of other
+    agents j with |p_i - p_j| < 0.3)``, from the positions after the move.
+
+    Episodes never terminate; they are truncated once ``step >= max_cycles``.
+
+    ``global_state`` is the concatenation of all observations ``[6N * N]``
+    (what mpe2's ``state()`` returns). ``info`` holds ``collisions`` (colliding
+    agent pairs), ``occupied_landmarks`` (landmarks within 0.1 of an agent) and
+    ``min_dist_sum`` (``-global``), all float32 scalars.
+
+    ``entities`` kinds: 0 agent, 1 landmark.
+    """
+
+    def __init__(
+        self,
+        num_agents: int = 3,
+        local_ratio: float = 0.5,
+        max_cycles: int = 25,
+        continuous_actions: bool = False,
+    ):
+        if num_agents < 1:
+            raise MarlaxError(f"simple_spread: num_agents must be at least 1, got {num_agents}")
+        if not 0.0 <= local_ratio <= 1.0:
+            raise MarlaxError(f"simple_spread: local_ratio must be in [0, 1], got {local_ratio}")
+        if max_cycles < 1:
+            raise MarlaxError(f"simple_spread: max_cycles must be at least 1, got {max_cycles}")
+        n = int(num_agents)
+        self.n = n
+        self.local_ratio = float(local_ratio)
+        self.max_cycles = int(max_cycles)
+        self.continuous = bool(continuous_actions)
+        self.bodies = physics.Bodies.make(
+            size=[AGENT_SIZE] * n + [LANDMARK_SIZE] * n,
+            movable=[True] * n + [False] * n,
+            collide=[True] * n + [False] * n,
+        )
+        self.agent_pairs = physics.Pairs.make([(i, j) for i in range(n) for j in range(i + 1, n)], n)
+        space = Box(0.0, 1.0, (physics.CONTINUOUS_SIZE,)) if self.continuous else Discrete(physics.NUM_MOVES)
+        obs_size = 6 * n
+        self.spec = EnvSpec(
+            name="simple_spread-v3",
+            num_agents=n,
+            obs_sizes=(obs_size,) * n,
+            action_spaces=(space,) * n,
+            agent_types=(0,) * n,
+            episode_limit=self.max_cycles,
+            shared_reward=False,
+            state_dim=obs_size * n,
+        )
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
+        n = self.n
+        pos = jax.random.uniform(key, (2 * n, 2), jnp.float32, -1.0, 1.0)
+        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((2 * n, 2), jnp.float32))
+        return self.observe(state), state
+
+    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
+        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, self.continuous)
+        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
+        # observe and _reward share their relative positions once compiled (XLA merges them).
+        obs = self.observe(state)
+        reward, info = self._reward(state)
+        terminated = jnp.zeros((), jnp.bool_)
+        truncated = state.step >= self.max_cycles
+        return obs, state, reward, terminated, truncated, info
+
+    def observe(self, state: ParticleState) -> jax.Array:
+        n = self.n
+        px, py = state.pos[:, 0], state.pos[:, 1]  # [E]; x and y apart vectorise better
+        ax, ay = px[:n], py[:n]
+        lx, ly = px[n:] - ax[:, None], py[n:] - ay[:, None]  # [N, L] landmark minus agent
+        ox = physics.off_diagonal(ax[None, :] - ax[:, None])  # [N, N-1] other minus agent
+        oy = physics.off_diagonal(ay[None, :] - ay[:, None])
+        return jnp.concatenate(
+            [
+                state.vel[:n],
+                state.pos[:n],
+                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * n),
+                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * (n - 1)),
+                jnp.zeros((n, 2 * (n - 1)), state.pos.dtype),
+            ],
+            axis=-1,
+        )
+
+    def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, jax.Array]]:
+        n = self.n
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        lx, ly = px[n:] - px[:n, None], py[n:] - py[:n, None]  # [N, L]
+        nearest = jnp.min(jnp.sqrt(lx * lx + ly * ly), axis=0)  # [L] distance to the closest agent
+        min_dist_sum = jnp.sum(nearest)
+        dx, dy = self.agent_pairs.delta(px, py)  # [P] over unordered agent pairs
+        touching = (jnp.sqrt(dx * dx + dy * dy) < 2 * AGENT_SIZE).astype(px.dtype)
+        hits = self.agent_pairs.accumulate(touching, touching)  # [N] collisions of each agent
+        reward = -min_dist_sum * (1.0 - self.local_ratio) - hits * self.local_ratio
+        info = {
+            "collisions": jnp.sum(hits) / 2.0,
+            "occupied_landmarks": jnp.sum((nearest < OCCUPIED_RADIUS).astype(nearest.dtype)),
+            "min_dist_sum": min_dist_sum,
+        }
+        return reward, info
+
+    def entities(self, state: ParticleState) -> Entities:
+        kind = jnp.asarray([0] * self.n + [1] * self.n, jnp.int32)
+        return Entities(pos=state.pos, vel=state.vel, kind=kind)
+
+    def render(self, state: ParticleState, ax) -> None:
+        colors = [AGENT_BLUE] * self.n + [LANDMARK_GREY] * self.n
+        draw_particles(ax, np.asarray(state.pos), self.bodies.size, colors, title=f"step {int(state.step)}")

@@ -1,0 +1,170 @@
+"""Predator-prey (MPE ``simple_tag_v3``): slow adversaries chase fast good agents among obstacles."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlax.envs.core import Box, Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.particle import physics
+from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.render import ADVERSARY_RED, GOOD_GREEN, LANDMARK_GREY, draw_particles
+from marlax.errors import MarlaxError
+
+ADVERSARY_SIZE, GOOD_SIZE, OBSTACLE_SIZE = 0.075, 0.05, 0.2
+ADVERSARY_ACCEL, GOOD_ACCEL = 3.0, 4.0
+ADVERSARY_MAX_SPEED, GOOD_MAX_SPEED = 1.0, 1.3
+CATCH_REWARD = 10.0
+OBSTACLE_SPAWN = 0.9
+
+
+def boundary_penalty(x: jax.Array) -> jax.Array:
+    """MPE's penalty for a good agent at ``|coordinate| = x``: 0 below 0.9, then steeply up to 10."""
+    return jnp.where(
+        x < 0.9, 0.0, jnp.where(x < 1.0, (x - 0.9) * 10.0, jnp.minimum(jnp.exp(2.0 * x - 2.0), 10.0))
+    )
+
+
+class SimpleTag(MultiAgentEnv):
+    """``A`` adversaries and ``G`` good agents among ``L`` fixed obstacles (mpe2 ``simple_tag_v3``).
+
+    Agent order is adversaries ``0..A-1`` then good agents ``A..N-1`` (``N = A + G``),
+    as in mpe2. Adversaries: radius 0.075, accel 3, max speed 1.0. Good agents:
+    radius 0.05, accel 4, max speed 1.3. Obstacles: radius 0.2, colliding.
+
+    State (:class:`~marlax.envs.particle.physics.ParticleState`), with ``E = N + L``:
+        step ``[]`` int32; pos ``[E, 2]`` float32 (agents, then obstacles);
+        vel ``[E, 2]`` float32.
+
+    Observation ``[N, D]`` float32 with ``D = 4 + 2L + 2(N-1) + 2G`` (an
+    adversary's size); per agent ``i``, in this order: own velocity ``[2]``;
+    own position ``[2]``; obstacle positions relative to ``i`` ``[L, 2]``;
+    other agents' positions relative to ``i`` ``[N-1, 2]`` (agent order);
+    velocities of the good agents other than ``i`` (``[G, 2]`` for an
+    adversary, ``[G-1, 2]`` for a good agent). Good agents' rows end with
+    two zeros of padding; ``spec.obs_sizes`` holds the true sizes.
+
+    Actions: ``[N]`` int32 in ``0..4`` (no-op, left, right, down, up), or with
+    ``continuous_actions`` ``[N, 5]`` float32 clipped to ``[0, 1]``.
+
+    Reward ``[N]``, from positions after the move: every adversary gets
+    ``+10`` per (adversary, good agent) pair in contact (distance below the
+    sum of radii); a good agent gets ``-10`` per adversary touching it, minus
+    ``boundary_penalty(|x|) + boundary_penalty(|y|)``.
+
+    Episodes never terminate; they are truncated once ``step >= max_cycles``.
+    ``global_state`` concatenates the unpadded observations (mpe2's ``state()``).
+    ``info["catches"]`` counts (adversary, good agent) contacts.
+    ``agent_types``: 0 adversary, 1 good. ``entities`` kinds: 0 adversary,
+    1 good agent, 2 obstacle.
+    """
+
+    def __init__(
+        self,
+        num_good: int = 1,
+        num_adversaries: int = 3,
+        num_obstacles: int = 2,
+        max_cycles: int = 25,
+        continuous_actions: bool = False,
+    ):
+        if num_good < 1:
+            raise MarlaxError(f"simple_tag: num_good must be at least 1, got {num_good}")
+        if num_adversaries < 1:
+            raise MarlaxError(f"simple_tag: num_adversaries must be at least 1, got {num_adversaries}")
+        if num_obstacles < 0:
+            raise MarlaxError(f"simple_tag: num_obstacles must be at least 0, got {num_obstacles}")
+        if max_cycles < 1:
+            raise MarlaxError(f"simple_tag: max_cycles must be at least 1, got {max_cycles}")
+        a, g, l_ = int(num_adversaries), int(num_good), int(num_obstacles)
+        n = a + g
+        self.num_adv, self.num_good, self.num_obstacles, self.n = a, g, l_, n
+        self.max_cycles = int(max_cycles)
+        self.continuous = bool(continuous_actions)
+        self.bodies = physics.Bodies.make(
+            size=[ADVERSARY_SIZE] * a + [GOOD_SIZE] * g + [OBSTACLE_SIZE] * l_,
+            movable=[True] * n + [False] * l_,
+            collide=[True] * (n + l_),
+            accel=[ADVERSARY_ACCEL] * a + [GOOD_ACCEL] * g + [physics.DEFAULT_SENSITIVITY] * l_,
+            max_speed=[ADVERSARY_MAX_SPEED] * a + [GOOD_MAX_SPEED] * g + [np.inf] * l_,
+        )
+        # (adversary, good agent) pairs, for catches.
+        self.chase_pairs = physics.Pairs.make([(i, a + j) for i in range(a) for j in range(g)], n)
+        self.spawn = np.asarray([1.0] * n + [OBSTACLE_SPAWN] * l_)
+        adv_size = 4 + 2 * l_ + 2 * (n - 1) + 2 * g
+        self.obs_sizes = (adv_size,) * a + (adv_size - 2,) * g
+        space = Box(0.0, 1.0, (physics.CONTINUOUS_SIZE,)) if self.continuous else Discrete(physics.NUM_MOVES)
+        self.spec = EnvSpec(
+            name="simple_tag-v3",
+            num_agents=n,
+            obs_sizes=self.obs_sizes,
+            action_spaces=(space,) * n,
+            agent_types=(0,) * a + (1,) * g,
+            episode_limit=self.max_cycles,
+            shared_reward=False,
+            state_dim=sum(self.obs_sizes),
+        )
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
+        e = self.bodies.num_entities
+        pos = physics.uniform_positions(key, self.spawn)
+        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((e, 2), jnp.float32))
+        return self.observe(state), state
+
+    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
+        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, self.continuous)
+        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
+        obs = self.observe(state)
+        reward, info = self._reward(state)
+        terminated = jnp.zeros((), jnp.bool_)
+        truncated = state.step >= self.max_cycles
+        return obs, state, reward, terminated, truncated, info
+
+    def observe(self, state: ParticleState) -> jax.Array:
+        a, g, n, l_ = self.num_adv, self.num_good, self.n, self.num_obstacles
+        dtype = state.pos.dtype
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        ax, ay = px[:n], py[:n]
+        lx, ly = px[n:] - ax[:, None], py[n:] - ay[:, None]  # [N, L] obstacle minus agent
+        ox = physics.off_diagonal(ax[None, :] - ax[:, None])  # [N, N-1] other minus agent
+        oy = physics.off_diagonal(ay[None, :] - ay[:, None])
+        common = jnp.concatenate(
+            [
+                state.vel[:n],
+                state.pos[:n],
+                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * l_),
+                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * (n - 1)),
+            ],
+            axis=-1,
+        )  # [N, 4 + 2L + 2(N-1)]
+        good_vel = state.vel[a:n]  # [G, 2]
+        adv_vel = jnp.broadcast_to(good_vel.reshape(1, 2 * g), (a, 2 * g))
+        others_vel = physics.off_diagonal(jnp.broadcast_to(good_vel[None], (g, g, 2))).reshape(g, 2 * (g - 1))
+        good_tail = jnp.concatenate([others_vel, jnp.zeros((g, 2), dtype)], axis=-1)  # padding to D
+        return jnp.concatenate([common, jnp.concatenate([adv_vel, good_tail], axis=0)], axis=-1)
+
+    def _reward(self, state: ParticleState):
+        a, n = self.num_adv, self.n
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        dx, dy = self.chase_pairs.delta(px, py)  # [A * G]
+        caught = (jnp.sqrt(dx * dx + dy * dy) < ADVERSARY_SIZE + GOOD_SIZE).astype(px.dtype)
+        catches = jnp.sum(caught)
+        caught_good = self.chase_pairs.accumulate(jnp.zeros_like(caught), caught)[a:]  # [G]
+        penalty = boundary_penalty(jnp.abs(px[a:n])) + boundary_penalty(jnp.abs(py[a:n]))
+        good = -CATCH_REWARD * caught_good - penalty
+        adv = jnp.broadcast_to(CATCH_REWARD * catches, (a,))
+        return jnp.concatenate([adv, good]), {"catches": catches}
+
+    def global_state(self, state: ParticleState) -> jax.Array:
+        obs = self.observe(state)
+        a, d_good = self.num_adv, self.obs_sizes[-1]
+        return jnp.concatenate([obs[:a].reshape(-1), obs[a:, :d_good].reshape(-1)])
+
+    def entities(self, state: ParticleState) -> Entities:
+        kind = jnp.asarray([0] * self.num_adv + [1] * self.num_good + [2] * self.num_obstacles, jnp.int32)
+        return Entities(pos=state.pos, vel=state.vel, kind=kind)
+
+    def render(self, state: ParticleState, ax) -> None:
+        colors = [ADVERSARY_RED] * self.num_adv + [GOOD_GREEN] * self.num_good
+        colors += [LANDMARK_GREY] * self.num_obstacles
+        draw_particles(ax, np.asarray(state.pos), self.bodies.size, colors, title=f"step {int(state.step)}")
