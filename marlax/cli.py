@@ -12,8 +12,12 @@ from typing import Annotated
 
 import typer
 
-app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
-                  help="JAX-native cooperative multi-agent reinforcement learning.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=False,
+    pretty_exceptions_enable=False,
+    help="JAX-native cooperative multi-agent reinforcement learning.",
+)
 
 
 def _use_all_cores() -> None:
@@ -38,10 +42,18 @@ def _config_help() -> str:
 
 @app.command(epilog=_config_help())
 def train(
-    target: Annotated[str | None, typer.Argument(help="preset name (see `marlax presets`) or a run directory to resume")] = None,
-    set_: Annotated[list[str] | None, typer.Option("--set", help="override a config field: KEY=VALUE (repeatable)")] = None,
-    seeds: Annotated[int | None, typer.Option(help="number of seeds (shorthand for --set train.seeds=N)")] = None,
-    run_dir: Annotated[str | None, typer.Option(help="where to write the run (default runs/PRESET-TIME)")] = None,
+    target: Annotated[
+        str | None, typer.Argument(help="preset name (see `marlax presets`) or a run directory to resume")
+    ] = None,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="override a config field: KEY=VALUE (repeatable)")
+    ] = None,
+    seeds: Annotated[
+        int | None, typer.Option(help="number of seeds (shorthand for --set train.seeds=N)")
+    ] = None,
+    run_dir: Annotated[
+        str | None, typer.Option(help="where to write the run (default runs/PRESET-TIME)")
+    ] = None,
     quiet: Annotated[bool, typer.Option(help="no progress bar")] = False,
 ) -> None:
     """Train a preset (default: IPPO, full sharing, simple_spread with 3 agents), or resume a run."""
@@ -49,9 +61,8 @@ def train(
 
     from marlax.experiment import runner
     from marlax.experiment.config import from_dict
-    from marlax.experiment.rundir import RunDir
-
     from marlax.experiment.presets import available
+    from marlax.experiment.rundir import RunDir
 
     looks_like_dir = target is not None and (os.sep in target or os.path.isdir(target))
     if looks_like_dir and target not in available():
@@ -73,7 +84,9 @@ def train(
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
-        typer.echo(f"\ninterrupted; the last checkpoint is kept. Resume with `marlax train {run.path}`", err=True)
+        typer.echo(
+            f"\ninterrupted; the last checkpoint is kept. Resume with `marlax train {run.path}`", err=True
+        )
         raise typer.Exit(130) from None
     if summary.get("finished"):
         typer.echo(f"summary: {run.path / 'summary.json'}")
@@ -97,8 +110,11 @@ def eval_(
     for m in (mode, "random"):
         res = runner.evaluate(config, compiled.trainer, state.params, episodes, m)
         per_seed = res["return"].mean(axis=1)
-        out[m] = {"return_mean": float(per_seed.mean()), "return_std": float(per_seed.std()),
-                  "per_seed": [round(float(x), 4) for x in per_seed]}
+        out[m] = {
+            "return_mean": float(per_seed.mean()),
+            "return_std": float(per_seed.std()),
+            "per_seed": [round(float(x), 4) for x in per_seed],
+        }
     typer.echo(json.dumps(out, indent=2))
 
 
@@ -123,7 +139,9 @@ def render(
 
 
 @app.command()
-def envs(options: Annotated[str | None, typer.Option(help="show the options of this environment id")] = None) -> None:
+def envs(
+    options: Annotated[str | None, typer.Option(help="show the options of this environment id")] = None,
+) -> None:
     """List the registered environments (or one environment's options)."""
     from rich.console import Console
     from rich.table import Table

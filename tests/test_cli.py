@@ -55,7 +55,9 @@ def test_not_a_run_directory_and_nothing_is_overwritten(capsys, tmp_path):
     assert code == 2 and "not a marlax run directory" in err
     code, _, err = run_cli(capsys, "train", "--run-dir", str(folder), *sets(TINY))
     assert code == 2 and "not empty" in err
-    assert (folder / "keep.txt").read_text() == "precious" and sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
+    assert (folder / "keep.txt").read_text() == "precious" and sorted(p.name for p in folder.iterdir()) == [
+        "keep.txt"
+    ]
 
 
 def test_train_eval_render_resume(capsys, tmp_path):

@@ -158,8 +158,9 @@ class Trainer:
         param_key, env_key, key = jax.random.split(key, 3)
         params = self.policy.init(param_key)
         obs, env_state = self.vec.reset(env_key)
-        return RunnerState(params, self.tx.init(params), env_state, obs, ValueNorm.create(), key,
-                           jnp.zeros((), jnp.int32))
+        return RunnerState(
+            params, self.tx.init(params), env_state, obs, ValueNorm.create(), key, jnp.zeros((), jnp.int32)
+        )
 
     def update_chunk(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
         """``chunk_updates`` updates in one ``lax.scan``; metrics are ``[U]`` per name."""
@@ -184,10 +185,24 @@ class Trainer:
             log_prob = dist.log_prob(action)
             value = self._values(params["critic"], cin, runner.value_norm)
             env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
-            next_obs, env_state, reward, terminated, truncated, info = self.vec.step(step_key, env_state, env_action)
+            next_obs, env_state, reward, terminated, truncated, info = self.vec.step(
+                step_key, env_state, env_action
+            )
             final_cin = critic_input(info["final_obs"], info["final_global_state"], self.centralised)
-            transition = Batch(obs, cin, mask, action, log_prob, value, reward, terminated, truncated, final_cin,
-                               info["episode_return"].sum(-1), info["episode_end"])
+            transition = Batch(
+                obs,
+                cin,
+                mask,
+                action,
+                log_prob,
+                value,
+                reward,
+                terminated,
+                truncated,
+                final_cin,
+                info["episode_return"].sum(-1),
+                info["episode_end"],
+            )
             return (next_obs, env_state, key), transition
 
         (obs, env_state, key), batch = jax.lax.scan(
@@ -213,7 +228,9 @@ class Trainer:
             gae = delta_t + algo.gamma * lam * (1.0 - done_t) * gae
             return gae, gae
 
-        _, adv = jax.lax.scan(backward, jnp.zeros_like(last_value), (delta, done.astype(jnp.float32)), reverse=True)
+        _, adv = jax.lax.scan(
+            backward, jnp.zeros_like(last_value), (delta, done.astype(jnp.float32)), reverse=True
+        )
         return adv, adv + batch.value
 
     def loss(self, params, norm: ValueNorm, mb: Sample):
@@ -241,8 +258,12 @@ class Trainer:
             value_loss = 0.5 * ((value - target) ** 2).mean()
             approx_kl = jnp.zeros(())
         total = policy_loss + algo.vf_coef * value_loss - algo.ent_coef * entropy
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
-                       "approx_kl": approx_kl}
+        return total, {
+            "policy_loss": policy_loss,
+            "value_loss": value_loss,
+            "entropy": entropy,
+            "approx_kl": approx_kl,
+        }
 
     def update(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
         """One rollout and its gradient steps."""
@@ -252,8 +273,16 @@ class Trainer:
         norm = runner.value_norm.update(target) if algo.normalize_values else runner.value_norm
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
         batch_size = algo.num_envs * algo.num_steps
-        samples = Sample(batch.obs, batch.critic_in if self.centralised else None, batch.mask, batch.action,
-                         batch.log_prob, batch.value, adv, target)
+        samples = Sample(
+            batch.obs,
+            batch.critic_in if self.centralised else None,
+            batch.mask,
+            batch.action,
+            batch.log_prob,
+            batch.value,
+            adv,
+            target,
+        )
         flat = jax.tree_util.tree_map(lambda x: x.reshape(batch_size, *x.shape[2:]), samples)
 
         def epoch(carry, _):
@@ -286,8 +315,9 @@ class Trainer:
         )
         metrics["episodes"] = episodes
         metrics["reward"] = batch.reward.sum(-1).mean()
-        runner = runner.replace(params=params, opt_state=opt_state, value_norm=norm, key=key,
-                                update=runner.update + 1)
+        runner = runner.replace(
+            params=params, opt_state=opt_state, value_norm=norm, key=key, update=runner.update + 1
+        )
         metrics["env_steps"] = runner.update * batch_size
         return runner, metrics
 
@@ -300,9 +330,15 @@ def make(config: Any, env: MultiAgentEnv, assignment: Assignment | None = None) 
     centralised = config.algo.critic == "centralised"
     critic_dim = spec.state_dim + spec.num_agents if centralised else spec.obs_dim
     policy = Policy(
-        PolicyConfig(spec.obs_dim, spec.action_dim, critic_dim, not spec.discrete,
-                     tuple(config.network.actor_hidden), tuple(config.network.critic_hidden),
-                     config.network.activation),
+        PolicyConfig(
+            spec.obs_dim,
+            spec.action_dim,
+            critic_dim,
+            not spec.discrete,
+            tuple(config.network.actor_hidden),
+            tuple(config.network.critic_hidden),
+            config.network.activation,
+        ),
         assignment,
     )
     algo = config.algo

@@ -9,7 +9,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 
-def seed_curves(rows: Sequence[Mapping[str, float]], key: str = "episode_return") -> tuple[np.ndarray, np.ndarray]:
+def seed_curves(
+    rows: Sequence[Mapping[str, float]], key: str = "episode_return"
+) -> tuple[np.ndarray, np.ndarray]:
     """``(env_steps [U], values [S, U])`` from metrics rows (one per seed and update)."""
     seeds = sorted({int(r["seed"]) for r in rows})
     updates = sorted({int(r["update"]) for r in rows})
@@ -22,8 +24,13 @@ def seed_curves(rows: Sequence[Mapping[str, float]], key: str = "episode_return"
     return steps, values
 
 
-def learning_curve(rows: Sequence[Mapping[str, float]], path: pathlib.Path, title: str,
-                   key: str = "episode_return", random_return: float | None = None) -> None:
+def learning_curve(
+    rows: Sequence[Mapping[str, float]],
+    path: pathlib.Path,
+    title: str,
+    key: str = "episode_return",
+    random_return: float | None = None,
+) -> None:
     """Plot mean ± std across seeds of ``key`` against environment steps to ``path`` (PNG)."""
     import matplotlib
 

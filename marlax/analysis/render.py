@@ -37,8 +37,16 @@ def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) 
     return states, total
 
 
-def render_episode(trainer: Trainer, params: Any, seed_index: int, folder: pathlib.Path, *, gif: bool,
-                   greedy: bool = False, key: jax.Array | None = None) -> pathlib.Path:
+def render_episode(
+    trainer: Trainer,
+    params: Any,
+    seed_index: int,
+    folder: pathlib.Path,
+    *,
+    gif: bool,
+    greedy: bool = False,
+    key: jax.Array | None = None,
+) -> pathlib.Path:
     """Write ``episode.gif`` (every frame) or ``episode.png`` (last frame) to ``folder``."""
     import imageio.v3 as iio
     import matplotlib
@@ -47,7 +55,9 @@ def render_episode(trainer: Trainer, params: Any, seed_index: int, folder: pathl
     import matplotlib.pyplot as plt
 
     seed_params = jax.tree_util.tree_map(lambda p: p[seed_index], params)
-    states, total = episode_states(trainer, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy)
+    states, total = episode_states(
+        trainer, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy
+    )
     frames = states if gif else states[-1:]
     images = []
     fig, ax = plt.subplots(figsize=(4, 4), dpi=80)

@@ -273,5 +273,3 @@ def _load_builtin() -> None:
     if not _BUILTIN_LOADED:
         _BUILTIN_LOADED = True
         importlib.import_module("marlax.envs.registry")
-
-

@@ -100,7 +100,9 @@ class NetworkConfig:
     def __post_init__(self) -> None:
         for name in ("actor_hidden", "critic_hidden"):
             widths = getattr(self, name)
-            _check(len(widths) >= 1 and min(widths) >= 1, f"network.{name} needs positive widths, got {widths}")
+            _check(
+                len(widths) >= 1 and min(widths) >= 1, f"network.{name} needs positive widths, got {widths}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +121,9 @@ class TrainConfig:
     total_steps: int = doc(1_000_000, "environment steps per seed")
     seeds: int = doc(3, "independent seeds trained together as one vmapped program")
     seed: int = doc(0, "first seed; seed s uses PRNGKey(seed + s)")
-    chunk_updates: int = doc(0, "updates per compiled chunk between logs and checkpoints (0: about 20 chunks)")
+    chunk_updates: int = doc(
+        0, "updates per compiled chunk between logs and checkpoints (0: about 20 chunks)"
+    )
     eval_episodes: int = doc(64, "episodes per seed in the final evaluation")
     eval_greedy: bool = doc(False, "evaluate the most likely action instead of sampling")
 
@@ -192,7 +196,9 @@ def apply(config: Any, updates: Mapping[str, Any], where: str = "") -> Any:
     for key, value in updates.items():
         dotted = f"{where}{key}"
         if key not in names:
-            raise MarlaxError(f"unknown config key {dotted!r}{suggest(key, names)}; allowed: {', '.join(names)}")
+            raise MarlaxError(
+                f"unknown config key {dotted!r}{suggest(key, names)}; allowed: {', '.join(names)}"
+            )
         current = getattr(config, key)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, Mapping):

@@ -26,7 +26,9 @@ def random_action(trainer: Trainer, key: jax.Array, mask: jax.Array) -> jax.Arra
     return jax.random.uniform(key, mask.shape, minval=space.low, maxval=space.high)
 
 
-def episodes(trainer: Trainer, params: Any, key: jax.Array, num_episodes: int, mode: str) -> dict[str, jax.Array]:
+def episodes(
+    trainer: Trainer, params: Any, key: jax.Array, num_episodes: int, mode: str
+) -> dict[str, jax.Array]:
     """Run ``num_episodes`` episodes; ``mode`` is ``"sample"``, ``"greedy"`` or ``"random"``.
 
     Returns ``{"return": [B] summed over agents, "agent_return": [B, N],
@@ -55,9 +57,14 @@ def episodes(trainer: Trainer, params: Any, key: jax.Array, num_episodes: int, m
         def body(carry, step_key):
             obs, state, alive, ret, length = carry
             act_key, env_key = jax.random.split(step_key)
-            obs, state, reward, terminated, truncated, info = env.step(env_key, state, act(act_key, obs, state))
-            scalars = {k: v.astype(jnp.float32) * alive for k, v in info.items()
-                       if v.ndim == 0 and not k.startswith(("episode_", "final_"))}
+            obs, state, reward, terminated, truncated, info = env.step(
+                env_key, state, act(act_key, obs, state)
+            )
+            scalars = {
+                k: v.astype(jnp.float32) * alive
+                for k, v in info.items()
+                if v.ndim == 0 and not k.startswith(("episode_", "final_"))
+            }
             ret = ret + reward * alive
             length = length + alive
             alive = alive * (1.0 - jnp.logical_or(terminated, truncated))

@@ -36,8 +36,9 @@ class TrainingDiverged(RuntimeError):
     """A loss became NaN or infinite; the last good checkpoint is kept."""
 
 
-def resolve(target: str | None, overrides: list[str] | None = None, seeds: int | None = None
-            ) -> tuple[cfg.Config, str]:
+def resolve(
+    target: str | None, overrides: list[str] | None = None, seeds: int | None = None
+) -> tuple[cfg.Config, str]:
     """The config of preset ``target`` (default preset if None) with ``--set`` overrides."""
     name = target or presets.DEFAULT_PRESET
     data = presets.load(name)
@@ -87,7 +88,9 @@ def seed_keys(config: cfg.Config, offset: int = 0) -> jax.Array:
     return jax.vmap(jax.random.PRNGKey)(np.arange(config.train.seeds) + config.train.seed + offset)
 
 
-def metric_rows(config: cfg.Config, metrics: dict[str, np.ndarray], first_update: int) -> list[dict[str, Any]]:
+def metric_rows(
+    config: cfg.Config, metrics: dict[str, np.ndarray], first_update: int
+) -> list[dict[str, Any]]:
     """One row per seed and update from chunk metrics ``{name: [S, U]}``."""
     rows = []
     num_seeds, num_updates = metrics["env_steps"].shape
@@ -120,9 +123,14 @@ class Progress:
         if enabled:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-            self.bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("{task.fields[speed]}"), TextColumn("return {task.fields[ret]}"),
-                                TimeRemainingColumn())
+            self.bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[speed]}"),
+                TextColumn("return {task.fields[ret]}"),
+                TimeRemainingColumn(),
+            )
             self.task = self.bar.add_task(title, total=total, completed=done, speed="compiling", ret="-")
             self.bar.start()
 
@@ -135,8 +143,15 @@ class Progress:
             self.bar.stop()
 
 
-def train(config: cfg.Config, run: RunDir, preset: str = "", *, progress: bool = True,
-          log: Callable[[str], None] = print, stop_after_chunks: int | None = None) -> dict[str, Any]:
+def train(
+    config: cfg.Config,
+    run: RunDir,
+    preset: str = "",
+    *,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    stop_after_chunks: int | None = None,
+) -> dict[str, Any]:
     """Train (or resume) ``config`` in ``run``; returns the summary written to ``summary.json``.
 
     ``stop_after_chunks`` ends the loop early, as an interruption would (tests).
@@ -188,8 +203,11 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
             chunks += 1
             returns = metrics["episode_return"][:, -1]
             trained += length * batch * config.train.seeds
-            bar.update(done * batch, trained / max(run_seconds, 1e-9),
-                       float(np.nanmean(returns)) if np.isfinite(returns).any() else math.nan)
+            bar.update(
+                done * batch,
+                trained / max(run_seconds, 1e-9),
+                float(np.nanmean(returns)) if np.isfinite(returns).any() else math.nan,
+            )
             if stop_after_chunks is not None and chunks >= stop_after_chunks and done < config.num_updates:
                 bar.close()
                 log(f"stopped at update {done}/{config.num_updates}; `marlax train {run.path}` resumes")
@@ -207,8 +225,9 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     return summary
 
 
-def evaluate(config: cfg.Config, trainer: algos.Trainer, params: Any, num_episodes: int, mode: str
-             ) -> dict[str, np.ndarray]:
+def evaluate(
+    config: cfg.Config, trainer: algos.Trainer, params: Any, num_episodes: int, mode: str
+) -> dict[str, np.ndarray]:
     """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``)."""
     keys = seed_keys(config, EVAL_SEED_OFFSET)
     fn = jax.jit(jax.vmap(lambda p, k: episodes(trainer, p, k, num_episodes, mode)))
@@ -219,8 +238,13 @@ def eval_rows(config: cfg.Config, results: dict[str, dict[str, np.ndarray]]) -> 
     rows = []
     for mode, res in results.items():
         for s in range(config.train.seeds):
-            row = {"seed": config.train.seed + s, "mode": mode, "episodes": res["return"].shape[1],
-                   "return_mean": float(res["return"][s].mean()), "return_std": float(res["return"][s].std())}
+            row = {
+                "seed": config.train.seed + s,
+                "mode": mode,
+                "episodes": res["return"].shape[1],
+                "return_mean": float(res["return"][s].mean()),
+                "return_std": float(res["return"][s].std()),
+            }
             row.update({k: float(v[s].mean()) for k, v in res.items() if k not in ("return", "agent_return")})
             rows.append(row)
     return rows
@@ -231,24 +255,40 @@ def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
     from marlax.analysis.plots import learning_curve
 
     mode = "greedy" if config.train.eval_greedy else "sample"
-    results = {mode: evaluate(config, trainer, state.params, config.train.eval_episodes, mode),
-               "random": evaluate(config, trainer, state.params, config.train.eval_episodes, "random")}
+    results = {
+        mode: evaluate(config, trainer, state.params, config.train.eval_episodes, mode),
+        "random": evaluate(config, trainer, state.params, config.train.eval_episodes, "random"),
+    }
     run.write_rows(EVAL, eval_rows(config, results))
     per_seed = results[mode]["return"].mean(axis=1)
     random_return = float(results["random"]["return"].mean())
-    learning_curve(float_rows(rows), run.plots / "learning_curve.png",
-                   f"{preset or config.env.id}: {config.algo.name}, sharing {config.sharing.scheme}",
-                   random_return=random_return)
+    learning_curve(
+        float_rows(rows),
+        run.plots / "learning_curve.png",
+        f"{preset or config.env.id}: {config.algo.name}, sharing {config.sharing.scheme}",
+        random_return=random_return,
+    )
     summary = {
-        "finished": True, "preset": preset, "env": config.env.id, "algo": config.algo.name,
-        "critic": config.algo.critic, "sharing": config.sharing.scheme, "seeds": config.train.seeds,
-        "updates": config.num_updates, "env_steps_per_seed": config.num_updates * config.algo.batch_steps,
-        "eval_mode": mode, "eval_return_mean": float(per_seed.mean()), "eval_return_std": float(per_seed.std()),
-        "eval_return_per_seed": [float(x) for x in per_seed], "random_return_mean": random_return,
+        "finished": True,
+        "preset": preset,
+        "env": config.env.id,
+        "algo": config.algo.name,
+        "critic": config.algo.critic,
+        "sharing": config.sharing.scheme,
+        "seeds": config.train.seeds,
+        "updates": config.num_updates,
+        "env_steps_per_seed": config.num_updates * config.algo.batch_steps,
+        "eval_mode": mode,
+        "eval_return_mean": float(per_seed.mean()),
+        "eval_return_std": float(per_seed.std()),
+        "eval_return_per_seed": [float(x) for x in per_seed],
+        "random_return_mean": random_return,
     }
-    log(f"evaluation ({mode}, {config.train.eval_episodes} episodes x {config.train.seeds} seeds): "
+    log(
+        f"evaluation ({mode}, {config.train.eval_episodes} episodes x {config.train.seeds} seeds): "
         f"return {summary['eval_return_mean']:.2f} ± {summary['eval_return_std']:.2f}; "
-        f"uniform random policy: {random_return:.2f}")
+        f"uniform random policy: {random_return:.2f}"
+    )
     return summary
 
 

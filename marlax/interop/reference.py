@@ -81,3 +81,17 @@ def mpe2_state(env: Any, dtype: Any = jnp.float32):
         vel=jnp.asarray(vel, dtype),
     )
     return marlax_env, state
+
+
+def lbforaging_state(env: Any, **options: Any):
+    """``(marlax_env, state)`` equivalent to a live ``lbforaging`` environment (see ``lbf_reference``)."""
+    from marlax.interop.lbf_reference import lbforaging_state as convert
+
+    return convert(env, **options)
+
+
+def rware_state(env: Any):
+    """``(marlax_env, state)`` equivalent to a live ``rware`` warehouse (see ``rware_reference``)."""
+    from marlax.interop.rware_reference import rware_state as convert
+
+    return convert(env)

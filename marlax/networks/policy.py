@@ -74,7 +74,9 @@ class Policy:
         """``obs [..., N, D]`` -> logits or means ``[..., N, A]`` and log-stds ``[..., N, A]``."""
         return self._per_agent(self.actor, actor_params, obs)
 
-    def distribution(self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None) -> distrax.Distribution:
+    def distribution(
+        self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None
+    ) -> distrax.Distribution:
         """The action distribution: masked categorical, or diagonal Gaussian."""
         if self.config.continuous:
             return distrax.MultivariateNormalDiag(out, jnp.exp(log_std))

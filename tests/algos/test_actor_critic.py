@@ -16,10 +16,20 @@ def trainer(*overrides):
 def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
     shape = (t, e, n)
     zeros = jnp.zeros(shape)
-    return Batch(obs=zeros[..., None], critic_in=final_value[..., None] * 0, mask=zeros[..., None] > 0,
-                 action=zeros.astype(jnp.int32), log_prob=zeros, value=value, reward=reward,
-                 terminated=terminated, truncated=truncated, final_critic_in=final_value[..., None],
-                 episode_return=zeros[..., 0], episode_end=terminated)
+    return Batch(
+        obs=zeros[..., None],
+        critic_in=final_value[..., None] * 0,
+        mask=zeros[..., None] > 0,
+        action=zeros.astype(jnp.int32),
+        log_prob=zeros,
+        value=value,
+        reward=reward,
+        terminated=terminated,
+        truncated=truncated,
+        final_critic_in=final_value[..., None],
+        episode_return=zeros[..., 0],
+        episode_end=terminated,
+    )
 
 
 def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
@@ -36,17 +46,30 @@ def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
     for term, trunc, expected_target in [
         ((True, False), (False, False), 1.0),  # step 0 terminates: no bootstrap
         ((False, False), (True, False), 1.0 + 0.5 * 4.0),  # step 0 truncated: bootstrap from V(final obs)
-        ((False, False), (False, False), 1.0 + 0.5 * (1.0 + 0.5 * 8.0)),  # no ending: 2-step return to V(last)
+        (
+            (False, False),
+            (False, False),
+            1.0 + 0.5 * (1.0 + 0.5 * 8.0),
+        ),  # no ending: 2-step return to V(last)
     ]:
-        batch = fake_batch(2, 1, 1, reward, jnp.array(term)[:, None], jnp.array(trunc)[:, None], value,
-                           final_value)
+        batch = fake_batch(
+            2, 1, 1, reward, jnp.array(term)[:, None], jnp.array(trunc)[:, None], value, final_value
+        )
         adv, target = tr.advantages(runner, batch)
         assert float(target[0, 0, 0]) == pytest.approx(expected_target)
         assert float(adv[0, 0, 0]) == pytest.approx(expected_target - 10.0)
 
 
-@pytest.mark.parametrize("overrides", [[], ["algo.name=a2c"], ["algo.critic=centralised", "algo.normalize_values=true"],
-                                       ["sharing.scheme=none"], ["sharing.scheme=full+id"]])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["algo.name=a2c"],
+        ["algo.critic=centralised", "algo.normalize_values=true"],
+        ["sharing.scheme=none"],
+        ["sharing.scheme=full+id"],
+    ],
+)
 def test_every_variant_updates_and_stays_finite(overrides):
     tr = trainer(*overrides)
     state = jax.jit(tr.init)(jax.random.PRNGKey(0))

@@ -15,7 +15,9 @@ def test_every_field_has_a_description():
 
 
 def test_override_parses_yaml_values_and_addresses_any_field():
-    config = cfg.from_dict(cfg.merge(cfg.parse_override("algo.lr=1e-3"), cfg.parse_override("network.actor_hidden=[32,32]")))
+    config = cfg.from_dict(
+        cfg.merge(cfg.parse_override("algo.lr=1e-3"), cfg.parse_override("network.actor_hidden=[32,32]"))
+    )
     assert config.algo.lr == pytest.approx(1e-3)
     assert config.network.actor_hidden == (32, 32)
     config = cfg.from_dict(cfg.parse_override("sharing.scheme=[0,0,1]"))
