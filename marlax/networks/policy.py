@@ -63,7 +63,11 @@ class Policy:
     def _per_agent(self, module: nn.Module, params: Params, x: jax.Array) -> Any:
         """Apply ``module`` with each agent's parameter set; ``x`` is ``[..., N, F]``."""
         if self.assignment.num_sets == 1:
-            return module.apply(jax.tree_util.tree_map(lambda p: p[0], params), x)
+            # One shared set: a plain 2-D matmul over all rows is faster on CPU than a
+            # dot_general with several batch dimensions.
+            shared = jax.tree_util.tree_map(lambda p: p[0], params)
+            out = module.apply(shared, x.reshape(-1, x.shape[-1]))
+            return jax.tree_util.tree_map(lambda o: o.reshape(*x.shape[:-1], *o.shape[1:]), out)
         if not self.assignment.is_identity:
             groups = jnp.asarray(self.assignment.groups)
             params = jax.tree_util.tree_map(lambda p: p[groups], params)
