@@ -1,0 +1,40 @@
+"""Every registered world passes the shared conformance check; the registry's errors are clear."""
+
+import pytest
+
+import marlax
+from marlax.errors import MarlaxError
+from tests.envs.conformance import check_env
+
+# Small configurations keep compilation cheap; worlds not listed run with their defaults.
+SMALL = {
+    "simple_spread-v3": {"num_agents": 2, "max_cycles": 6},
+    "simple_tag-v3": {"num_good": 1, "num_adversaries": 2, "num_obstacles": 1, "max_cycles": 6},
+    "bps-v0": {"groups": [2, 1], "max_cycles": 6},
+    "bps_h-v0": {"groups": [2, 1], "max_cycles": 6},
+    "lbf-v0": {"size": 5, "num_agents": 2, "num_food": 2, "max_steps": 8},
+    "rware-v0": {"layout": "tiny", "num_agents": 2, "max_steps": 8},
+    "crware-v0": {"layout": "tiny", "num_agents": 4, "num_colours": 2, "max_steps": 8},
+    "coverage-v0": {"height": 5, "width": 5, "num_agents": 2, "max_steps": 8},
+    "base_goal-v0": {"max_steps": 8},
+    "base_goal_continuous-v0": {"max_steps": 8},
+}
+
+
+@pytest.mark.parametrize("env_id", sorted(marlax.registered()))
+def test_registered_world_conforms(env_id):
+    options = SMALL.get(env_id, {})
+    check_env(marlax.make(env_id, **options))
+
+
+def test_every_world_has_a_small_config():
+    assert set(marlax.registered()) <= set(SMALL), "add the new world to SMALL"
+
+
+def test_unknown_ids_and_options_are_clear_errors():
+    with pytest.raises(MarlaxError, match="did you mean: simple_spread-v3"):
+        marlax.make("simple_spred-v3")
+    with pytest.raises(MarlaxError, match="did you mean: num_agents"):
+        marlax.make("simple_spread-v3", num_agent=3)
+    with pytest.raises(MarlaxError, match="expected an integer"):
+        marlax.make("simple_spread-v3", num_agents="three")
