@@ -1,7 +1,6 @@
 # IPPO with full parameter sharing on simple_spread (3 agents), JaxMARL's baseline settings
 env:
   id: simple_spread-v3
-  options: {num_agents: 3}
 algo:
   name: ppo
   critic: independent

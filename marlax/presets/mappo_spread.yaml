@@ -1,7 +1,6 @@
 # MAPPO (centralised critic, value normalisation) with full sharing on simple_spread (3 agents)
 env:
   id: simple_spread-v3
-  options: {num_agents: 3}
 algo:
   name: ppo
   critic: centralised

@@ -68,6 +68,8 @@ def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
         ["algo.critic=centralised", "algo.normalize_values=true"],
         ["sharing.scheme=none"],
         ["sharing.scheme=full+id"],
+        ["env.options.continuous_actions=true"],
+        ["env.id=simple_tag-v3", "sharing.scheme=types", "algo.critic=centralised"],
     ],
 )
 def test_every_variant_updates_and_stays_finite(overrides):

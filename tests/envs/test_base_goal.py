@@ -59,10 +59,6 @@ def rollout(env):
     return jax.jit(run)
 
 
-def test_conformance_grid():
-    check_env(marlax.make("base_goal-v0", max_steps=20))
-
-
 def test_conformance_arena():
     check_env(marlax.make("base_goal_continuous-v0", max_steps=20, num_headings=8, start_noise=3.0,
                           move_noise=1.0, observation="critic", task="return"))

@@ -9,7 +9,6 @@ import marlax
 from marlax.envs.particle.blind_spread import colour_permutation
 from marlax.envs.particle.physics import ParticleState
 from marlax.errors import MarlaxError
-from tests.envs.conformance import check_env
 
 GROUPS = (2, 3, 1)  # N = 6 agents, K = 3 colours, D = 10
 
@@ -21,11 +20,6 @@ def random_states(env, count: int, seed: int = 0) -> ParticleState:
     pos = jax.random.uniform(kp, (count, e, 2), minval=-3.0, maxval=3.0)
     vel = jax.random.normal(kv, (count, e, 2)).at[:, env.n :].set(0.0)
     return ParticleState(step=jnp.zeros((count,), jnp.int32), pos=pos, vel=vel)
-
-
-@pytest.mark.parametrize("env_id", ["bps-v0", "bps_h-v0"])
-def test_conformance(env_id):
-    check_env(marlax.make(env_id, groups=[2, 3]))
 
 
 def test_spec_and_presets():

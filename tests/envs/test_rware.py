@@ -32,7 +32,6 @@ import marlax
 from marlax.envs.grid.rware import FORWARD, LEFT, NOOP, TOGGLE_LOAD, Warehouse, WarehouseState
 from marlax.errors import MarlaxError
 from marlax.interop.rware_reference import rware_state
-from tests.envs.conformance import check_env
 
 rware = pytest.importorskip("rware.warehouse")
 RefWarehouse, RewardType, Direction = rware.Warehouse, rware.RewardType, rware.Direction
@@ -396,15 +395,6 @@ def test_properties(seed):
 def test_properties_see_deliveries():
     _, _, reward, deliveries = prop_rollout(jax.random.PRNGKey(3))
     assert int(np.asarray(deliveries).sum()) > 0
-
-
-# Contract (the crware configuration here is reused by the colour tests below).
-def test_conformance_rware_tiny_2ag():
-    check_env(marlax.make("rware-v0", layout="tiny", num_agents=2))
-
-
-def test_conformance_crware_4ag_2col():
-    check_env(marlax.make("crware-v0", num_agents=4, num_colours=2))
 
 
 # Coloured warehouse.

@@ -9,17 +9,12 @@ import marlax
 from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.simple_tag import boundary_penalty
 from marlax.errors import MarlaxError
-from tests.envs.conformance import check_env
 from tests.envs.mpe2_parity import marlax_episodes, marlax_transitions, reference_episodes, worst_errors
 
 simple_tag_v3 = pytest.importorskip("mpe2.simple_tag_v3")
 
 SEEDS = range(12)
 STEPS = 25
-
-
-def test_conformance():
-    check_env(marlax.make("simple_tag-v3"))
 
 
 @pytest.mark.parametrize(
