@@ -1,0 +1,22 @@
+"""Small learning tests with fixed seeds: trained policies must clearly beat uniform random actions."""
+
+import pytest
+
+from marlax.experiment import runner
+from marlax.experiment.rundir import RunDir
+
+FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3"]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "margin"),
+    [
+        (["algo.num_envs=32", "algo.num_steps=32", "algo.num_minibatches=2", "train.chunk_updates=80"], 10.0),
+        (["algo.name=a2c", "algo.num_envs=64", "algo.num_steps=5", "train.chunk_updates=256"], 3.0),
+    ],
+    ids=["ippo", "ia2c"],
+)
+def test_learns_simple_spread(tmp_path, overrides, margin):
+    config, preset = runner.resolve(None, FAST + overrides, seeds=1)
+    summary = runner.train(config, RunDir(tmp_path / "run"), preset, progress=False, log=lambda _: None)
+    assert summary["eval_return_mean"] > summary["random_return_mean"] + margin, summary
