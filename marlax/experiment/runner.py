@@ -51,10 +51,19 @@ def resolve(
     return config, name
 
 
-def seed_sharding(num_seeds: int) -> jax.sharding.Sharding | None:
-    """Shard the seed axis over the largest number of host devices that divides it."""
+def seed_slots(num_seeds: int) -> int:
+    """Seeds rounded up to a multiple of the host devices, so every core trains an equal share.
+
+    The extra slots train further seeds whose results are discarded; one seed is never padded.
+    """
+    count = len(jax.devices())
+    return num_seeds if num_seeds == 1 or count == 1 else -(-num_seeds // count) * count
+
+
+def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
+    """Shard the seed axis over the host devices (None on a single device)."""
     devices = jax.devices()
-    count = max(d for d in range(1, len(devices) + 1) if num_seeds % d == 0)
+    count = max(d for d in range(1, len(devices) + 1) if slots % d == 0)
     if count == 1:
         return None
     mesh = jax.sharding.Mesh(np.array(devices[:count]), ("seed",))
@@ -63,12 +72,13 @@ def seed_sharding(num_seeds: int) -> jax.sharding.Sharding | None:
 
 @dataclasses.dataclass
 class Compiled:
-    """A trainer and its compiled, seed-vmapped functions."""
+    """A trainer and its compiled, seed-vmapped functions over ``slots`` seed slots."""
 
     trainer: algos.Trainer
     init: Callable
     chunk: Callable
     sharding: Any
+    slots: int
 
 
 def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
@@ -76,16 +86,23 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     trainer = algos.make(config, env)
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
-    sharding = seed_sharding(config.train.seeds)
+    slots = seed_slots(config.train.seeds)
+    sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(jax.vmap(trainer.init), **kwargs)
     chunk = jax.jit(jax.vmap(trainer.update_chunk), donate_argnums=0, **kwargs)
-    return Compiled(trainer, init, chunk, sharding)
+    return Compiled(trainer, init, chunk, sharding, slots)
 
 
-def seed_keys(config: cfg.Config, offset: int = 0) -> jax.Array:
-    """``[S, 2]`` keys: seed ``s`` uses ``PRNGKey(seed + s + offset)``."""
-    return jax.vmap(jax.random.PRNGKey)(np.arange(config.train.seeds) + config.train.seed + offset)
+def seed_keys(config: cfg.Config, offset: int = 0, slots: int | None = None) -> jax.Array:
+    """``[slots, 2]`` keys (default: one per seed); slot ``s`` uses ``PRNGKey(seed + s + offset)``."""
+    count = config.train.seeds if slots is None else slots
+    return jax.vmap(jax.random.PRNGKey)(np.arange(count) + config.train.seed + offset)
+
+
+def real_seeds(config: cfg.Config, tree: Any) -> Any:
+    """The leading ``train.seeds`` entries of every leaf (drops padding slots)."""
+    return jax.tree_util.tree_map(lambda x: x[: config.train.seeds], tree)
 
 
 def metric_rows(
@@ -167,7 +184,7 @@ def train(
 
 
 def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks):
-    keys = seed_keys(config)
+    keys = seed_keys(config, slots=compiled.slots)
     state = compiled.init(keys)
     done = checkpoints.latest() or 0
     rows = []
@@ -193,7 +210,7 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
                 compile_seconds += time.perf_counter() - start
             start = time.perf_counter()
             state, metrics = fns[length](state)
-            metrics = jax.device_get(metrics)
+            metrics = jax.device_get(real_seeds(config, metrics))
             run_seconds += time.perf_counter() - start
             check_finite(metrics, done, checkpoints.latest())
             rows.extend(metric_rows(config, metrics, done))
@@ -217,7 +234,7 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     previous = run.read_json(SUMMARY)
     if previous.get("finished"):
         return previous
-    summary = finish(config, run, preset, compiled.trainer, state, rows, log)
+    summary = finish(config, run, preset, compiled.trainer, real_seeds(config, state), rows, log)
     summary.update(compile_seconds=round(compile_seconds, 3), train_seconds=round(run_seconds, 3))
     if run_seconds > 0:
         summary["env_steps_per_second"] = round(trained / run_seconds, 1)
@@ -303,7 +320,7 @@ def load_run(run: RunDir) -> tuple[cfg.Config, str, Compiled, Any]:
         latest = checkpoints.latest()
         if latest is None:
             raise MarlaxError(f"{str(run.path)!r} has no checkpoint yet; run `marlax train {run.path}` first")
-        state = checkpoints.restore(latest, compiled.init(seed_keys(config)))
+        state = checkpoints.restore(latest, compiled.init(seed_keys(config, slots=compiled.slots)))
     finally:
         checkpoints.close()
-    return config, preset, compiled, state
+    return config, preset, compiled, real_seeds(config, state)
