@@ -8,10 +8,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.core import Discrete, EnvSpec
 from marlax.envs.particle import physics
 from marlax.envs.particle.physics import Entities, ParticleState
 from marlax.envs.particle.render import draw_particles, palette
+from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
 
 AGENT_SIZE = 0.15
@@ -31,7 +32,7 @@ def colour_permutation(colour: int, size: int) -> np.ndarray:
     return np.asarray(order, np.int32)
 
 
-class BlindSpread(MultiAgentEnv):
+class BlindSpread(ParticleWorld):
     """Agents in colour groups; each must reach the landmark of its colour, which it cannot see.
 
     ``groups[k]`` agents have colour ``k`` (agents ``0..N-1`` in group order,
@@ -102,20 +103,9 @@ class BlindSpread(MultiAgentEnv):
             state_dim=4 * n + 2 * k,
         )
 
-    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
-        e = self.bodies.num_entities
-        pos = physics.uniform_positions(key, self.spawn)
-        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((e, 2), jnp.float32))
-        return self.observe(state), state
-
-    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
-        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, False)
-        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
-        obs = self.observe(state)
+    def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, jax.Array]]:
         distance = self.distance(state)
-        terminated = jnp.zeros((), jnp.bool_)
-        truncated = state.step >= self.max_cycles
-        return obs, state, -distance, terminated, truncated, {"mean_distance": jnp.mean(distance)}
+        return -distance, {"mean_distance": jnp.mean(distance)}
 
     def distance(self, state: ParticleState) -> jax.Array:
         """``[N]``: each agent's distance to the landmark of its colour."""

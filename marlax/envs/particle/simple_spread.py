@@ -6,10 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Box, Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.core import Box, Discrete, EnvSpec
 from marlax.envs.particle import physics
 from marlax.envs.particle.physics import Entities, ParticleState
 from marlax.envs.particle.render import AGENT_BLUE, LANDMARK_GREY, draw_particles
+from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
 
 AGENT_SIZE = 0.15
@@ -17,7 +18,7 @@ LANDMARK_SIZE = 0.05
 OCCUPIED_RADIUS = 0.1
 
 
-class SimpleSpread(MultiAgentEnv):
+class SimpleSpread(ParticleWorld):
     """N agents and N landmarks; agents spread out to cover every landmark without colliding.
 
     Rules, rewards and observations are those of mpe2's ``simple_spread_v3``
@@ -74,6 +75,7 @@ class SimpleSpread(MultiAgentEnv):
             movable=[True] * n + [False] * n,
             collide=[True] * n + [False] * n,
         )
+        self.spawn = np.ones(2 * n)
         self.agent_pairs = physics.Pairs.make([(i, j) for i in range(n) for j in range(i + 1, n)], n)
         space = Box(0.0, 1.0, (physics.CONTINUOUS_SIZE,)) if self.continuous else Discrete(physics.NUM_MOVES)
         obs_size = 6 * n
@@ -87,22 +89,6 @@ class SimpleSpread(MultiAgentEnv):
             shared_reward=False,
             state_dim=obs_size * n,
         )
-
-    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
-        n = self.n
-        pos = jax.random.uniform(key, (2 * n, 2), jnp.float32, -1.0, 1.0)
-        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((2 * n, 2), jnp.float32))
-        return self.observe(state), state
-
-    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
-        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, self.continuous)
-        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
-        # observe and _reward share their relative positions once compiled (XLA merges them).
-        obs = self.observe(state)
-        reward, info = self._reward(state)
-        terminated = jnp.zeros((), jnp.bool_)
-        truncated = state.step >= self.max_cycles
-        return obs, state, reward, terminated, truncated, info
 
     def observe(self, state: ParticleState) -> jax.Array:
         n = self.n

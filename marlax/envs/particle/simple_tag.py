@@ -6,10 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Box, Discrete, EnvSpec, MultiAgentEnv
+from marlax.envs.core import Box, Discrete, EnvSpec
 from marlax.envs.particle import physics
 from marlax.envs.particle.physics import Entities, ParticleState
 from marlax.envs.particle.render import ADVERSARY_RED, GOOD_GREEN, LANDMARK_GREY, draw_particles
+from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
 
 ADVERSARY_SIZE, GOOD_SIZE, OBSTACLE_SIZE = 0.075, 0.05, 0.2
@@ -26,7 +27,7 @@ def boundary_penalty(x: jax.Array) -> jax.Array:
     )
 
 
-class SimpleTag(MultiAgentEnv):
+class SimpleTag(ParticleWorld):
     """``A`` adversaries and ``G`` good agents among ``L`` fixed obstacles (mpe2 ``simple_tag_v3``).
 
     Agent order is adversaries ``0..A-1`` then good agents ``A..N-1`` (``N = A + G``),
@@ -104,21 +105,6 @@ class SimpleTag(MultiAgentEnv):
             shared_reward=False,
             state_dim=sum(self.obs_sizes),
         )
-
-    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
-        e = self.bodies.num_entities
-        pos = physics.uniform_positions(key, self.spawn)
-        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=jnp.zeros((e, 2), jnp.float32))
-        return self.observe(state), state
-
-    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
-        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, self.continuous)
-        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
-        obs = self.observe(state)
-        reward, info = self._reward(state)
-        terminated = jnp.zeros((), jnp.bool_)
-        truncated = state.step >= self.max_cycles
-        return obs, state, reward, terminated, truncated, info
 
     def observe(self, state: ParticleState) -> jax.Array:
         a, g, n, l_ = self.num_adv, self.num_good, self.n, self.num_obstacles

@@ -1,0 +1,45 @@
+"""The reset and step every particle world shares; worlds add bodies, observations and rewards."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlax.envs.core import MultiAgentEnv
+from marlax.envs.particle import physics
+from marlax.envs.particle.physics import ParticleState
+
+
+class ParticleWorld(MultiAgentEnv):
+    """Entities spawn uniformly, move by the shared physics, and are truncated at ``max_cycles``.
+
+    Subclasses set ``bodies`` (:class:`~marlax.envs.particle.physics.Bodies`),
+    ``spawn`` (``[E]`` half-widths of each entity's uniform spawn box),
+    ``max_cycles`` and ``continuous``, and define ``observe(state) -> [N, D]``
+    and ``_reward(state) -> (reward [N], info)``. No particle world terminates.
+    """
+
+    bodies: physics.Bodies
+    spawn: np.ndarray
+    max_cycles: int
+    continuous: bool = False
+
+    def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, Any]]:
+        raise TypeError(f"{type(self).__name__} must define _reward")
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
+        pos = physics.uniform_positions(key, self.spawn)
+        vel = jnp.zeros((len(self.spawn), 2), jnp.float32)
+        state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=vel)
+        return self.observe(state), state
+
+    def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
+        pos, vel = physics.physics_step(self.bodies, state.pos, state.vel, actions, self.continuous)
+        state = ParticleState(step=state.step + 1, pos=pos, vel=vel)
+        # observe and _reward share their relative positions once compiled (XLA merges them).
+        obs = self.observe(state)
+        reward, info = self._reward(state)
+        return obs, state, reward, jnp.zeros((), jnp.bool_), state.step >= self.max_cycles, info
