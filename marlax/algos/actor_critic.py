@@ -48,8 +48,12 @@ class ValueNorm:
     def create(cls) -> ValueNorm:
         return cls(jnp.zeros(()), jnp.ones(()), jnp.full((), 1e-4))
 
-    def update(self, x: jax.Array) -> ValueNorm:
-        batch_mean, batch_var, n = jnp.mean(x), jnp.var(x), x.size
+    def update(self, x: jax.Array, axis: str | None = None) -> ValueNorm:
+        batch_mean, batch_sq, n = jnp.mean(x), jnp.mean(x**2), x.size
+        if axis is not None:  # statistics of the whole batch across data-parallel shards
+            batch_mean, batch_sq = jax.lax.pmean((batch_mean, batch_sq), axis)
+            n = n * jax.lax.psum(1, axis)
+        batch_var = batch_sq - batch_mean**2
         delta = batch_mean - self.mean
         total = self.count + n
         mean = self.mean + delta * n / total
@@ -148,16 +152,26 @@ class Trainer:
     vec: VecEnv
     tx: optax.GradientTransformation
     chunk_updates: int
+    data_axis: str | None = None
+    data_shards: int = 1
 
     @property
     def centralised(self) -> bool:
         return self.config.algo.critic == "centralised"
 
+    def _local(self, key: jax.Array) -> jax.Array:
+        """A key of this data-parallel shard's own (the key itself when not data-parallel)."""
+        return key if self.data_axis is None else jax.random.fold_in(key, jax.lax.axis_index(self.data_axis))
+
+    def _mean(self, x: jax.Array) -> jax.Array:
+        """Mean over data-parallel shards (identity when not data-parallel)."""
+        return x if self.data_axis is None else jax.lax.pmean(x, self.data_axis)
+
     def init(self, key: jax.Array) -> RunnerState:
-        """Fresh parameters, optimiser and environments for one seed."""
+        """Fresh parameters, optimiser and environments for one seed (this shard's environments)."""
         param_key, env_key, key = jax.random.split(key, 3)
         params = self.policy.init(param_key)
-        obs, env_state = self.vec.reset(env_key)
+        obs, env_state = self.vec.reset(self._local(env_key))
         return RunnerState(
             params, self.tx.init(params), env_state, obs, ValueNorm.create(), key, jnp.zeros((), jnp.int32)
         )
@@ -170,8 +184,8 @@ class Trainer:
         raw = self.policy.value(critic_params, critic_in)
         return norm.denormalize(raw) if self.config.algo.normalize_values else raw
 
-    def rollout(self, runner: RunnerState) -> tuple[RunnerState, Batch]:
-        """Collect ``num_steps`` steps from the ``num_envs`` environments."""
+    def rollout(self, runner: RunnerState, key: jax.Array) -> tuple[RunnerState, Batch]:
+        """Collect ``num_steps`` steps from the environments, sampling with ``key``."""
         params = runner.params
         space = self.env.spec.action_spaces[0]
 
@@ -205,10 +219,10 @@ class Trainer:
             )
             return (next_obs, env_state, key), transition
 
-        (obs, env_state, key), batch = jax.lax.scan(
-            step, (runner.obs, runner.env_state, runner.key), None, length=self.config.algo.num_steps
+        (obs, env_state, _), batch = jax.lax.scan(
+            step, (runner.obs, runner.env_state, key), None, length=self.config.algo.num_steps
         )
-        return runner.replace(obs=obs, env_state=env_state, key=key), batch
+        return runner.replace(obs=obs, env_state=env_state), batch
 
     def advantages(self, runner: RunnerState, batch: Batch) -> tuple[jax.Array, jax.Array]:
         """GAE advantages and value targets ``[T, E, N]``, bootstrapping on truncation only."""
@@ -266,13 +280,22 @@ class Trainer:
         }
 
     def update(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
-        """One rollout and its gradient steps."""
+        """One rollout and its gradient steps.
+
+        Data-parallel (``data_axis`` set, inside ``shard_map``): each shard steps
+        its own ``num_envs / data_shards`` environments and shuffles its own
+        samples into minibatches; gradients, value statistics and metrics are
+        averaged across shards, so parameters stay identical on every shard.
+        """
         algo = self.config.algo
-        runner, batch = self.rollout(runner)
+        key, rollout_key, epoch_key = jax.random.split(runner.key, 3)
+        runner, batch = self.rollout(runner, self._local(rollout_key))
         adv, target = self.advantages(runner, batch)
-        norm = runner.value_norm.update(target) if algo.normalize_values else runner.value_norm
+        norm = (
+            runner.value_norm.update(target, self.data_axis) if algo.normalize_values else runner.value_norm
+        )
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
-        batch_size = algo.num_envs * algo.num_steps
+        batch_size = algo.num_envs * algo.num_steps // self.data_shards
         samples = Sample(
             batch.obs,
             batch.critic_in if self.centralised else None,
@@ -295,7 +318,7 @@ class Trainer:
 
             def minibatch(carry, mb):
                 params, opt_state = carry
-                grads, info = jax.grad(self.loss, has_aux=True)(params, norm, mb)
+                grads, info = self._mean(jax.grad(self.loss, has_aux=True)(params, norm, mb))
                 updates, opt_state = self.tx.update(grads, opt_state, params)
                 info["grad_norm"] = optax.global_norm(grads)
                 return (optax.apply_updates(params, updates), opt_state), info
@@ -303,27 +326,36 @@ class Trainer:
             (params, opt_state), info = jax.lax.scan(minibatch, (params, opt_state), shuffled)
             return (params, opt_state, key), info
 
-        key, epoch_key = jax.random.split(runner.key)
         (params, opt_state, _), info = jax.lax.scan(
-            epoch, (runner.params, runner.opt_state, epoch_key), None, length=epochs
+            epoch, (runner.params, runner.opt_state, self._local(epoch_key)), None, length=epochs
         )
         ended = batch.episode_end.astype(jnp.float32)
-        episodes = ended.sum()
+        episodes, return_sum = ended.sum(), (batch.episode_return * ended).sum()
+        if self.data_axis is not None:
+            episodes, return_sum = jax.lax.psum((episodes, return_sum), self.data_axis)
         metrics = {k: v.mean() for k, v in info.items()}
-        metrics["episode_return"] = jnp.where(
-            episodes > 0, (batch.episode_return * ended).sum() / jnp.maximum(episodes, 1.0), jnp.nan
-        )
+        metrics["episode_return"] = jnp.where(episodes > 0, return_sum / jnp.maximum(episodes, 1.0), jnp.nan)
         metrics["episodes"] = episodes
-        metrics["reward"] = batch.reward.sum(-1).mean()
+        metrics["reward"] = self._mean(batch.reward.sum(-1).mean())
         runner = runner.replace(
             params=params, opt_state=opt_state, value_norm=norm, key=key, update=runner.update + 1
         )
-        metrics["env_steps"] = runner.update * batch_size
+        metrics["env_steps"] = runner.update * batch_size * self.data_shards
         return runner, metrics
 
 
-def make(config: Any, env: MultiAgentEnv, assignment: Assignment | None = None) -> Trainer:
-    """Build the trainer for ``config`` on ``env`` (unwrapped world)."""
+def make(
+    config: Any,
+    env: MultiAgentEnv,
+    assignment: Assignment | None = None,
+    data_axis: str | None = None,
+    data_shards: int = 1,
+) -> Trainer:
+    """Build the trainer for ``config`` on ``env`` (unwrapped world).
+
+    ``data_axis``/``data_shards``: train one seed data-parallel over that
+    ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments.
+    """
     assignment = assignment or resolve(config.sharing.scheme, env.spec)
     train_env = build_env(env, assignment)
     spec = train_env.spec
@@ -346,4 +378,5 @@ def make(config: Any, env: MultiAgentEnv, assignment: Assignment | None = None) 
     total = config.num_updates * steps_per_update
     lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
     tx = optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
-    return Trainer(config, train_env, policy, VecEnv(train_env, algo.num_envs), tx, config.chunk_updates)
+    vec = VecEnv(train_env, algo.num_envs // data_shards)
+    return Trainer(config, train_env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)

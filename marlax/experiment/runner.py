@@ -81,17 +81,60 @@ class Compiled:
     slots: int
 
 
+def data_shards(config: cfg.Config, slots: int) -> int:
+    """Host devices one seed trains on data-parallel: all of them for a lone seed, else 1."""
+    count = len(jax.devices())
+    algo = config.algo
+    local = algo.num_envs // count
+    fits = algo.num_envs % count == 0 and (
+        algo.name == "a2c" or (local * algo.num_steps) % algo.num_minibatches == 0
+    )
+    return count if slots == 1 and count > 1 and fits else 1
+
+
 def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
+    """Build and ``jit`` the seed-vmapped trainer, placed over the host devices.
+
+    Several seeds are sharded over the devices (one share per core); a lone seed
+    on several devices trains data-parallel, its environments split over them.
+    """
     env = make(config.env.id, **config.env.options)
-    trainer = algos.make(config, env)
+    slots = seed_slots(config.train.seeds)
+    shards = data_shards(config, slots)
+    trainer = algos.make(config, env, data_axis="env" if shards > 1 else None, data_shards=shards)
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
-    slots = seed_slots(config.train.seeds)
+    if shards > 1:
+        return _data_parallel(trainer, shards)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(jax.vmap(trainer.init), **kwargs)
     chunk = jax.jit(jax.vmap(trainer.update_chunk), donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots)
+
+
+def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
+    """One seed, environments split over ``shards`` devices; everything else replicated."""
+    from jax.sharding import PartitionSpec as P
+
+    mesh = jax.sharding.Mesh(np.array(jax.devices()[:shards]), ("env",))
+    split = P(None, "env")  # [S, E, ...]: the environment axis is split
+    spec = algos.RunnerState(P(), P(), split, split, P(), P(), P())
+    # Replication is by construction (every update is averaged over shards), so the checker is off.
+    init = jax.jit(
+        jax.shard_map(jax.vmap(trainer.init), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
+    )
+    chunk = jax.jit(
+        jax.shard_map(
+            jax.vmap(trainer.update_chunk),
+            mesh=mesh,
+            in_specs=(spec,),
+            out_specs=(spec, P()),
+            check_vma=False,
+        ),
+        donate_argnums=0,
+    )
+    return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), 1)
 
 
 def seed_keys(config: cfg.Config, offset: int = 0, slots: int | None = None) -> jax.Array:

@@ -12,7 +12,16 @@ FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3"]
     ("overrides", "margin"),
     [
         (["algo.num_envs=32", "algo.num_steps=32", "algo.num_minibatches=2", "train.chunk_updates=80"], 10.0),
-        (["algo.name=a2c", "algo.num_envs=64", "algo.num_steps=5", "train.chunk_updates=256"], 3.0),
+        (
+            [
+                "algo.name=a2c",
+                "algo.num_envs=32",
+                "algo.num_steps=10",
+                "algo.lr=2e-3",
+                "train.chunk_updates=256",
+            ],
+            3.0,
+        ),
     ],
     ids=["ippo", "ia2c"],
 )

@@ -101,3 +101,35 @@ def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
     for a, b in zip(rows_one, rows_two, strict=True):
         assert a.keys() == b.keys()
         np.testing.assert_allclose([float(a[k]) for k in a], [float(b[k]) for k in b], rtol=1e-4, atol=1e-6)
+
+
+DATA_PARALLEL = """
+import sys
+from marlax.experiment import runner
+from marlax.experiment.rundir import RunDir
+from tests.experiment.tiny import TINY
+import jax
+assert len(jax.devices()) == 2
+config, preset = runner.resolve(None, TINY, seeds=1)
+assert runner.compile_trainer(config).trainer.data_shards == 2
+quiet = dict(progress=False, log=lambda _: None)
+runner.train(config, RunDir(sys.argv[1] + "/full"), preset, **quiet)
+runner.train(config, RunDir(sys.argv[1] + "/part"), preset, stop_after_chunks=1, **quiet)
+runner.train(config, RunDir(sys.argv[1] + "/part"), preset, **quiet)
+"""
+
+
+def test_one_seed_trains_data_parallel_over_host_devices_and_resumes_exactly(tmp_path):
+    import os
+    import pathlib
+    import subprocess
+    import sys
+
+    root = pathlib.Path(__file__).parents[2]
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "PYTHONPATH": str(root)}
+    subprocess.run([sys.executable, "-c", DATA_PARALLEL, str(tmp_path)], check=True, env=env, cwd=root)
+    full = (tmp_path / "full" / METRICS).read_text()
+    assert full == (tmp_path / "part" / METRICS).read_text()
+    rows = RunDir(tmp_path / "full").read_rows(METRICS)
+    assert all(np.isfinite(float(r["policy_loss"])) for r in rows)
+    assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
