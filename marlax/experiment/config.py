@@ -119,7 +119,7 @@ class TrainConfig:
     """The length of training, seeds, and the host loop's cadence."""
 
     total_steps: int = doc(1_000_000, "environment steps per seed")
-    seeds: int = doc(4, "independent seeds trained together as one vmapped program")
+    seeds: int = doc(2, "independent seeds trained together as one vmapped program")
     seed: int = doc(0, "first seed; seed s uses PRNGKey(seed + s)")
     chunk_updates: int = doc(
         0, "updates per compiled chunk between logs and checkpoints (0: about 20 chunks)"

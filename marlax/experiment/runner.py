@@ -52,19 +52,22 @@ def resolve(
 
 
 def seed_slots(num_seeds: int) -> int:
-    """Seeds rounded up to a multiple of the host devices, so every core trains an equal share.
+    """Seed slots: up to one per host device, padded so every core trains a seed.
 
-    The extra slots train further seeds whose results are discarded; one seed is never padded.
+    With fewer seeds than devices the extra slots train further seeds whose results
+    are discarded; one seed is never padded (it trains data-parallel instead). With
+    more seeds than devices all seeds share one device: XLA:CPU has been seen to
+    deadlock when several devices each run a vmapped batch of seeds.
     """
     count = len(jax.devices())
-    return num_seeds if num_seeds == 1 or count == 1 else -(-num_seeds // count) * count
+    return count if 1 < num_seeds <= count else num_seeds
 
 
 def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
     """Shard the seed axis over the host devices (None on a single device)."""
     devices = jax.devices()
-    count = max(d for d in range(1, len(devices) + 1) if slots % d == 0)
-    if count == 1:
+    count = len(devices)
+    if count == 1 or slots != count:
         return None
     mesh = jax.sharding.Mesh(np.array(devices[:count]), ("seed",))
     return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("seed"))

@@ -1,0 +1,164 @@
+"""Shared pieces of the benchmark scripts: machine facts, load, timing, JSON output.
+
+Nothing here imports jax, so a script can set ``XLA_FLAGS`` before its first
+jax import (the host device count is fixed when jax starts).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+PACKAGES = ("marlax", "jax", "jaxlib", "flax", "optax", "numpy", "torch", "vmas", "jaxmarl", "mpe2",
+            "pettingzoo", "lbforaging", "rware", "gymnasium")
+
+
+def force_host_devices(count: int) -> None:
+    """Ask XLA for ``count`` CPU devices; must run before jax is imported."""
+    if "jax" in sys.modules:
+        raise RuntimeError("force_host_devices must run before jax is imported")
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
+             if "xla_force_host_platform_device_count" not in f]
+    if count > 1:
+        flags.append(f"--xla_force_host_platform_device_count={count}")
+    os.environ["XLA_FLAGS"] = " ".join(flags)
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def load_average() -> list[float]:
+    """The 1, 5 and 15 minute load averages (what ``uptime`` prints)."""
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def machine() -> dict[str, Any]:
+    """Facts about the machine and the software the figures depend on."""
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    info: dict[str, Any] = {
+        "cpu": cpu_model(),
+        "logical_cores": os.cpu_count(),
+        "usable_cores": usable,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "versions": versions(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+    }
+    if "jax" in sys.modules:
+        import jax
+
+        info["jax_devices"] = [str(d) for d in jax.devices()]
+    return info
+
+
+def timed(fn: Callable[[], Any]) -> float:
+    """Seconds taken by ``fn()`` (which must block until its work is done)."""
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def round_robin(runs: dict[str, Callable[[], Any]], repeats: int) -> dict[str, list[float]]:
+    """Time each callable ``repeats`` times, alternating between them every round.
+
+    Alternating spreads slow spells of a shared machine over every contender
+    instead of charging them to whichever one happened to run then.
+    """
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            times[name].append(timed(fn))
+    return times
+
+
+def median(values: list[float]) -> float:
+    return statistics.median(values)
+
+
+def ratio(a: float | None, b: float | None) -> float | None:
+    if a is None or b is None or b == 0:
+        return None
+    return round(a / b, 3)
+
+
+def parse_ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x.strip()]
+
+
+def parse_names(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def emit(result: dict[str, Any], path: str | None) -> None:
+    """Print ``result`` as JSON and, when ``path`` is given, write it there too."""
+    text = json.dumps(result, indent=2, sort_keys=False)
+    print(text)
+    if path:
+        tmp = f"{path}.tmp"
+        with open(tmp, "w") as f:
+            f.write(text + "\n")
+        os.replace(tmp, path)
+
+
+class BusyLoad:
+    """Background processes that each keep one core busy with numpy matmuls.
+
+    Each process stops by itself after ``limit_s`` seconds and is killed when
+    the context exits, so a crashed benchmark leaves nothing running.
+    """
+
+    CODE = (
+        "import os, time\n"
+        "os.environ['OPENBLAS_NUM_THREADS'] = '1'; os.environ['OMP_NUM_THREADS'] = '1'\n"
+        "import numpy as np\n"
+        "a = np.random.default_rng(0).standard_normal((256, 256))\n"
+        "end = time.monotonic() + float({limit})\n"
+        "while time.monotonic() < end:\n"
+        "    a = np.tanh(a @ a)\n"
+    )
+
+    def __init__(self, processes: int, limit_s: float):
+        self.processes = processes
+        self.limit_s = limit_s
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> BusyLoad:
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        for _ in range(self.processes):
+            self.procs.append(subprocess.Popen([sys.executable, "-c", self.CODE.format(limit=self.limit_s)],
+                                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        time.sleep(0.5)  # let the processes start before timing begins
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+        self.procs = []
