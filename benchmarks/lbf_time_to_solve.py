@@ -33,7 +33,6 @@ run's figure is the cold one).
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import os
 import sys
 import time
@@ -61,8 +60,6 @@ def main() -> None:
                         help="updates between evaluations (0: the config's train.chunk_updates)")
     parser.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this many seconds")
     parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard seeds over")
-    parser.add_argument("--parallel-compile", action="store_true",
-                        help="compile init, update chunk and evaluator side by side in threads")
     parser.add_argument("--compile-cache", default=None, help="persistent compilation cache folder")
     parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
@@ -85,7 +82,7 @@ def main() -> None:
     compiled = runner.compile_trainer(config, args.chunk_updates or None)
     trainer = compiled.trainer
     chunk = trainer.chunk_updates
-    keys = runner.seed_keys(config, slots=compiled.slots)  # seeds padded to a multiple of the devices
+    keys = runner.seed_keys(config, slots=compiled.slots)  # one key per seed slot (runner.seed_slots)
     eval_keys = runner.seed_keys(config, runner.EVAL_SEED_OFFSET, slots=compiled.slots)
 
     def timed_compile(fn, *specs):
@@ -97,28 +94,16 @@ def main() -> None:
         return timed_compile(fn, params, eval_keys)
 
     start = time.perf_counter()
-    shapes = jax.eval_shape(compiled.init, keys)  # tracing only: the chunk can compile before init runs
-    if compiled.sharding is not None:
-        shapes = jax.tree_util.tree_map(
-            lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=compiled.sharding), shapes)
-    if args.parallel_compile:  # XLA releases the GIL while compiling, so threads overlap
-        with concurrent.futures.ThreadPoolExecutor(3) as pool:
-            jobs = [pool.submit(timed_compile, compiled.init, keys),
-                    pool.submit(timed_compile, compiled.chunk, shapes),
-                    pool.submit(evaluator, args.mode, shapes.params)]
-            (init_fn, compile_init_s), (chunk_fn, compile_chunk_s), (eval_fn, compile_eval_s) = (
-                job.result() for job in jobs)
-    else:
-        init_fn, compile_init_s = timed_compile(compiled.init, keys)
-        chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, shapes)
-        eval_fn, compile_eval_s = evaluator(args.mode, shapes.params)
+    init_fn, compile_init_s = timed_compile(compiled.init, keys)
     state = init_fn(keys)
+    chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, state)
+    eval_fn, compile_eval_s = evaluator(args.mode, state.params)
     compile_s = time.perf_counter() - start
     other = "sample" if args.mode == "greedy" else "greedy"
     excluded_s = 0.0  # time spent on the side evaluation, kept off the clock
     if args.watch_other_mode:
         start = time.perf_counter()
-        other_fn, _ = evaluator(other, shapes.params)
+        other_fn, _ = evaluator(other, state.params)
         excluded_s += time.perf_counter() - start
 
     curve = []
@@ -164,7 +149,7 @@ def main() -> None:
                      "threshold": args.threshold, "mode": args.mode,
                      "eval_episodes": args.eval_episodes, "chunk_updates": chunk, "devices": args.devices,
                      "seed_slots": compiled.slots,
-                     "compile_cache": args.compile_cache, "parallel_compile": args.parallel_compile,
+                     "compile_cache": args.compile_cache,
                      "config": {"env": config.env.options, "algo": cfg.to_dict(config.algo),
                                 "network": cfg.to_dict(config.network),
                                 "sharing": config.sharing.scheme, "total_steps": config.train.total_steps}},

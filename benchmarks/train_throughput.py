@@ -5,8 +5,11 @@ minibatches, 64x64 tanh MLPs, full parameter sharing, lr 2.5e-4 annealed,
 1M env steps per seed) is built through the library API, exactly as
 ``marlax train`` builds it: ``runner.resolve`` -> ``runner.compile_trainer``
 -> ``init`` and the chunk loop. Seeds are one ``vmap`` axis; with
-``--devices N`` (XLA host devices, one per core) the runner shards the seed
-axis over the largest device count that divides the number of seeds.
+``--devices N`` (XLA host devices, one per core) the runner decides how the
+seeds use the devices (``runner.seed_slots`` and ``compile_trainer``: padding
+slots whose results are discarded, one seed per device, or a lone seed
+trained data-parallel); ``seed_slots`` and ``devices_used`` in the output say
+what it chose.
 
 Per seed count it reports: ahead-of-time compile time of the update chunk(s)
 (``chunk.lower(state).compile()``), the time of ``init`` (its compilation
@@ -58,7 +61,7 @@ def measure(args, seeds: int) -> dict:
     overrides = [f"train.total_steps={args.total_steps}", *args.set]
     config, preset = runner.resolve(args.preset, overrides, seeds=seeds)
     compiled = runner.compile_trainer(config)
-    keys = runner.seed_keys(config, slots=compiled.slots)  # seeds padded to a multiple of the devices
+    keys = runner.seed_keys(config, slots=compiled.slots)  # one key per seed slot (runner.seed_slots)
     start = time.perf_counter()
     state = jax.block_until_ready(compiled.init(keys))
     init_s = time.perf_counter() - start
@@ -171,8 +174,8 @@ def main() -> None:
         "load_average_end": common.load_average(),
         "results": results,
         "ratios": ratios,
-        "notes": {"seed_slots": "the runner pads seeds to a multiple of the host devices (5 seeds on 2 "
-                                "devices train 6 slots, the sixth discarded) and shards the slots",
+        "notes": {"seed_slots": "seed slots the runner trains (padding slots are discarded); devices_used: "
+                                "the devices its placement spans",
                   "env_steps_per_s": "the requested seeds together, after compilation, host loop included; "
                                      "env_steps_per_s_all_slots counts the padding slots too"},
     }
