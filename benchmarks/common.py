@@ -162,3 +162,21 @@ class BusyLoad:
                 proc.kill()
             proc.wait()
         self.procs = []
+
+
+def repeated(chunk_fn: Any, state: Any, obs: Any, key: Any) -> Any:
+    """A callable advancing ``chunk_fn(state, obs, key)`` one chunk per call and waiting for it.
+
+    ``chunk_fn`` returns ``(state, obs, key, total)``; the carry is kept between calls so every
+    timed call does fresh work.
+    """
+    import jax
+
+    carry = [state, obs, key]
+
+    def run() -> None:
+        new_state, new_obs, new_key, total = chunk_fn(*carry)
+        carry[:] = [new_state, new_obs, new_key]
+        jax.block_until_ready(total)
+
+    return run

@@ -92,14 +92,7 @@ def marlax_runner(batch: int, steps: int, devices: int) -> Callable[[], None]:
         key = jax.device_put(jax.random.split(jax.random.PRNGKey(0), devices), NamedSharding(mesh, spec))
         state, obs = reset_fn(key)
 
-    carry = [state, obs, key]
-
-    def run() -> None:
-        state, obs, key, total = chunk_fn(*carry)
-        carry[:] = [state, obs, key]
-        jax.block_until_ready(total)
-
-    return run
+    return common.repeated(chunk_fn, state, obs, key)
 
 
 def jaxmarl_runner(batch: int, steps: int) -> Callable[[], None]:
@@ -132,14 +125,7 @@ def jaxmarl_runner(batch: int, steps: int) -> Callable[[], None]:
     chunk_fn = jax.jit(chunk, donate_argnums=(0, 1))
     key = jax.random.PRNGKey(0)
     state, obs = jax.jit(reset)(key)
-    carry = [state, obs, key]
-
-    def run() -> None:
-        state, obs, key, total = chunk_fn(*carry)
-        carry[:] = [state, obs, key]
-        jax.block_until_ready(total)
-
-    return run
+    return common.repeated(chunk_fn, state, obs, key)
 
 
 def vmas_runner(batch: int, steps: int, threads: int) -> Callable[[], None]:

@@ -74,14 +74,7 @@ def marlax_runner(world: dict, batch: int, steps: int) -> Callable[[], None]:
     chunk_fn = jax.jit(chunk, donate_argnums=(0, 1))
     key = jax.random.PRNGKey(0)
     state, obs = jax.jit(reset)(key)
-    carry = [state, obs, key]
-
-    def run() -> None:
-        state, obs, key, total = chunk_fn(*carry)
-        carry[:] = [state, obs, key]
-        jax.block_until_ready(total)
-
-    return run
+    return common.repeated(chunk_fn, state, obs, key)
 
 
 def reference_runner(name: str, world: dict, batch: int, steps: int) -> Callable[[], None]:
