@@ -96,6 +96,8 @@ def main() -> None:
     start = time.perf_counter()
     init_fn, compile_init_s = timed_compile(compiled.init, keys)
     state = init_fn(keys)
+    if compiled.placement is not None:  # what Compiled.start does
+        state = jax.device_put(state, compiled.placement)
     chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, state)
     eval_fn, compile_eval_s = evaluator(args.mode, state.params)
     compile_s = time.perf_counter() - start

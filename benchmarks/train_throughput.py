@@ -63,7 +63,7 @@ def measure(args, seeds: int) -> dict:
     compiled = runner.compile_trainer(config)
     keys = runner.seed_keys(config, slots=compiled.slots)  # one key per seed slot (runner.seed_slots)
     start = time.perf_counter()
-    state = jax.block_until_ready(compiled.init(keys))
+    state = jax.block_until_ready(compiled.start(keys))
     init_s = time.perf_counter() - start
 
     chunk = compiled.trainer.chunk_updates
@@ -115,7 +115,7 @@ def measure(args, seeds: int) -> dict:
         "preset": preset,
     }
     if args.load:
-        state = jax.block_until_ready(compiled.init(keys))
+        state = jax.block_until_ready(compiled.start(keys))
         with common.BusyLoad(args.load_procs, limit_s=3 * train_s + 60):
             loaded_avg = common.load_average()
             _, _, loaded_s = train_loop(fns, state, lengths)

@@ -52,22 +52,21 @@ def resolve(
 
 
 def seed_slots(num_seeds: int) -> int:
-    """Seed slots: up to one per host device, padded so every core trains a seed.
+    """Seed slots: the seeds, padded to a multiple of the host devices so every core trains as many.
 
-    With fewer seeds than devices the extra slots train further seeds whose results
-    are discarded; one seed is never padded (it trains data-parallel instead). With
-    more seeds than devices all seeds share one device: XLA:CPU has been seen to
-    deadlock when several devices each run a vmapped batch of seeds.
+    The padding slots train further seeds whose results are discarded (5 seeds on
+    2 cores: 6 slots, 3 per core, instead of 5 on one core). One seed is never
+    padded: it trains data-parallel instead.
     """
     count = len(jax.devices())
-    return count if 1 < num_seeds <= count else num_seeds
+    return num_seeds if num_seeds == 1 else -(-num_seeds // count) * count
 
 
 def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
     """Shard the seed axis over the host devices (None on a single device)."""
     devices = jax.devices()
     count = len(devices)
-    if count == 1 or slots != count:
+    if count == 1 or slots % count:
         return None
     mesh = jax.sharding.Mesh(np.array(devices[:count]), ("seed",))
     return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("seed"))
@@ -75,13 +74,27 @@ def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
 
 @dataclasses.dataclass
 class Compiled:
-    """A trainer and its compiled, seed-vmapped functions over ``slots`` seed slots."""
+    """A trainer and its compiled, seed-vmapped functions over ``slots`` seed slots.
+
+    ``init`` builds the state on one device; :meth:`start` also places it where
+    ``chunk`` expects it (``placement``: the seed sharding, or None when ``init``
+    already places it). Initialising straight into the seed sharding
+    (``out_shardings`` on ``init``) deadlocked XLA:CPU (jax 0.10.2) in the
+    batched QR of the orthogonal initialiser whenever a device held several
+    seeds; building on one device and moving the result does not.
+    """
 
     trainer: algos.Trainer
     init: Callable
     chunk: Callable
     sharding: Any
     slots: int
+    placement: Any = None
+
+    def start(self, keys: jax.Array) -> Any:
+        """The initial state for ``keys [slots, 2]``, placed for ``chunk``."""
+        state = self.init(keys)
+        return state if self.placement is None else jax.device_put(state, self.placement)
 
 
 def data_shards(config: cfg.Config, slots: int) -> int:
@@ -111,9 +124,9 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
         return _data_parallel(trainer, shards)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
-    init = jax.jit(jax.vmap(trainer.init), **kwargs)
+    init = jax.jit(jax.vmap(trainer.init))
     chunk = jax.jit(jax.vmap(trainer.update_chunk), donate_argnums=0, **kwargs)
-    return Compiled(trainer, init, chunk, sharding, slots)
+    return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
 
 
 def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
@@ -231,7 +244,7 @@ def train(
 
 def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks):
     keys = seed_keys(config, slots=compiled.slots)
-    state = compiled.init(keys)
+    state = compiled.start(keys)
     done = checkpoints.latest() or 0
     rows = []
     if done:
@@ -366,7 +379,7 @@ def load_run(run: RunDir) -> tuple[cfg.Config, str, Compiled, Any]:
         latest = checkpoints.latest()
         if latest is None:
             raise MarlaxError(f"{str(run.path)!r} has no checkpoint yet; run `marlax train {run.path}` first")
-        state = checkpoints.restore(latest, compiled.init(seed_keys(config, slots=compiled.slots)))
+        state = checkpoints.restore(latest, compiled.start(seed_keys(config, slots=compiled.slots)))
     finally:
         checkpoints.close()
     return config, preset, compiled, real_seeds(config, state)

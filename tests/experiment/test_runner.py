@@ -78,13 +78,14 @@ from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-assert runner.compile_trainer(config).slots == 2
+assert runner.compile_trainer(config).slots == int(sys.argv[3])
 runner.train(config, RunDir(sys.argv[1]), preset, progress=False, log=lambda _: None)
 """
 
 
-def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
-    """2 seeds on 2 host devices (one each) give the 1-device metrics of those seeds."""
+@pytest.mark.parametrize("seeds, slots", [(2, 2), (3, 4)])
+def test_seeds_sharded_over_host_devices_match_one_device(tmp_path, seeds, slots):
+    """Seeds sharded over 2 host devices (one or two each, padded) give the 1-device metrics."""
     import os
     import pathlib
     import subprocess
@@ -92,13 +93,14 @@ def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
 
     root = pathlib.Path(__file__).parents[2]
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "PYTHONPATH": str(root)}
-    subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path / "two"), "2"], check=True, env=env, cwd=root)
-    config, preset = runner.resolve(None, TINY, seeds=2)
+    args = [sys.executable, "-c", SHARDED, str(tmp_path / "two"), str(seeds), str(slots)]
+    subprocess.run(args, check=True, env=env, cwd=root, timeout=300)
+    config, preset = runner.resolve(None, TINY, seeds=seeds)
     one = RunDir(tmp_path / "one")
     runner.train(config, one, preset, progress=False, log=lambda _: None)
     rows_one = one.read_rows(METRICS)
     rows_two = RunDir(tmp_path / "two").read_rows(METRICS)
-    assert len(rows_one) == len(rows_two) == 2 * config.num_updates
+    assert len(rows_one) == len(rows_two) == seeds * config.num_updates
     for a, b in zip(rows_one, rows_two, strict=True):
         assert a.keys() == b.keys()
         np.testing.assert_allclose([float(a[k]) for k in a], [float(b[k]) for k in b], rtol=1e-4, atol=1e-6)
