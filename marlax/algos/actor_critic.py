@@ -79,6 +79,9 @@ class RunnerState:
         value_norm: running statistics of value targets.
         key: PRNG key.
         update: number of updates done ``[]``.
+        carry: the actor's recurrent state ``[E, N, H]``; None for a feed-forward actor
+            (checkpoints cannot hold empty arrays).
+        first: ``[E]`` bool, True where ``obs`` opens an episode.
     """
 
     params: Any
@@ -88,6 +91,8 @@ class RunnerState:
     value_norm: ValueNorm
     key: jax.Array
     update: jax.Array
+    carry: jax.Array
+    first: jax.Array
 
 
 @struct.dataclass
@@ -106,13 +111,16 @@ class Batch:
     final_critic_in: jax.Array
     episode_return: jax.Array
     episode_end: jax.Array
+    first: jax.Array
 
 
 @struct.dataclass
 class Sample:
-    """What the loss needs of each step, ``[M, N, ...]`` in a minibatch.
+    """What the loss needs of each step: ``[M, N, ...]`` in a minibatch of steps, or
+    ``[T, M, N, ...]`` in a minibatch of whole rollouts (recurrent actor).
 
-    ``critic_in`` is None for an independent critic, which reads ``obs``.
+    ``critic_in`` is None for an independent critic, which reads ``obs``;
+    ``first`` (``[T, M]``) is None for a feed-forward actor.
     """
 
     obs: jax.Array
@@ -123,6 +131,7 @@ class Sample:
     value: jax.Array
     advantage: jax.Array
     target: jax.Array
+    first: jax.Array | None = None
 
 
 def build_env(env: MultiAgentEnv, assignment: Assignment) -> MultiAgentEnv:
@@ -172,8 +181,17 @@ class Trainer:
         param_key, env_key, key = jax.random.split(key, 3)
         params = self.policy.init(param_key)
         obs, env_state = self.vec.reset(self._local(env_key))
+        num_envs = obs.shape[0]
         return RunnerState(
-            params, self.tx.init(params), env_state, obs, ValueNorm.create(), key, jnp.zeros((), jnp.int32)
+            params,
+            self.tx.init(params),
+            env_state,
+            obs,
+            ValueNorm.create(),
+            key,
+            jnp.zeros((), jnp.int32),
+            self.policy.initial_carry((num_envs,)) if self.policy.recurrent else None,
+            jnp.ones((num_envs,), bool),
         )
 
     def update_chunk(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
@@ -184,17 +202,24 @@ class Trainer:
         raw = self.policy.value(critic_params, critic_in)
         return norm.denormalize(raw) if self.config.algo.normalize_values else raw
 
+    def _carry(self, runner: RunnerState) -> jax.Array:
+        """The actor state ``[E, N, H]`` (an empty ``H = 0`` one for a feed-forward actor)."""
+        if runner.carry is not None:
+            return runner.carry
+        return self.policy.initial_carry((runner.obs.shape[0],))
+
     def rollout(self, runner: RunnerState, key: jax.Array) -> tuple[RunnerState, Batch]:
         """Collect ``num_steps`` steps from the environments, sampling with ``key``."""
         params = runner.params
         space = self.env.spec.action_spaces[0]
 
         def step(carry, _):
-            obs, env_state, key = carry
+            obs, env_state, actor_carry, first, key = carry
             key, act_key, step_key = jax.random.split(key, 3)
             mask = self.vec.action_mask(env_state)
             cin = critic_input(obs, self.vec.global_state(env_state), self.centralised)
-            dist = self.policy.dist(params["actor"], obs, mask)
+            out, log_std, actor_carry = self.policy.step(params["actor"], obs, actor_carry, first)
+            dist = self.policy.distribution(out, log_std, mask)
             action = dist.sample(seed=act_key)
             log_prob = dist.log_prob(action)
             value = self._values(params["critic"], cin, runner.value_norm)
@@ -216,13 +241,17 @@ class Trainer:
                 final_cin,
                 info["episode_return"].sum(-1),
                 info["episode_end"],
+                first,
             )
-            return (next_obs, env_state, key), transition
+            next_first = jnp.logical_or(terminated, truncated)  # auto-reset: next_obs opens an episode
+            return (next_obs, env_state, actor_carry, next_first, key), transition
 
-        (obs, env_state, _), batch = jax.lax.scan(
-            step, (runner.obs, runner.env_state, key), None, length=self.config.algo.num_steps
+        start = (runner.obs, runner.env_state, self._carry(runner), runner.first, key)
+        (obs, env_state, actor_carry, first, _), batch = jax.lax.scan(
+            step, start, None, length=self.config.algo.num_steps
         )
-        return runner.replace(obs=obs, env_state=env_state), batch
+        actor_carry = actor_carry if self.policy.recurrent else None
+        return runner.replace(obs=obs, env_state=env_state, carry=actor_carry, first=first), batch
 
     def advantages(self, runner: RunnerState, batch: Batch) -> tuple[jax.Array, jax.Array]:
         """GAE advantages and value targets ``[T, E, N]``, bootstrapping on truncation only."""
@@ -247,11 +276,15 @@ class Trainer:
         )
         return adv, adv + batch.value
 
-    def loss(self, params, norm: ValueNorm, mb: Sample):
-        """Policy, value and entropy loss on a minibatch ``[M, N, ...]``."""
+    def loss(self, params, norm: ValueNorm, mb: Sample, carry: jax.Array | None = None):
+        """Policy, value and entropy loss on a minibatch ``[M, N, ...]``, or on whole
+        rollouts ``[T, M, N, ...]`` replayed from their starting actor state ``carry [M, N, H]``."""
         algo = self.config.algo
         adv, target = mb.advantage, mb.target
-        dist = self.policy.dist(params["actor"], mb.obs, mb.mask)
+        if mb.first is None:
+            dist = self.policy.dist(params["actor"], mb.obs, mb.mask)
+        else:
+            dist = self.policy.sequence_dist(params["actor"], mb.obs, mb.mask, carry, mb.first)
         log_prob = dist.log_prob(mb.action)
         entropy = dist.entropy().mean()
         value = self.policy.value(params["critic"], mb.obs if mb.critic_in is None else mb.critic_in)
@@ -289,13 +322,14 @@ class Trainer:
         """
         algo = self.config.algo
         key, rollout_key, epoch_key = jax.random.split(runner.key, 3)
+        start_carry = self._carry(runner)  # [E, N, H]: where a recurrent actor's replay starts
         runner, batch = self.rollout(runner, self._local(rollout_key))
         adv, target = self.advantages(runner, batch)
         norm = (
             runner.value_norm.update(target, self.data_axis) if algo.normalize_values else runner.value_norm
         )
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
-        batch_size = algo.num_envs * algo.num_steps // self.data_shards
+        recurrent = self.policy.recurrent
         samples = Sample(
             batch.obs,
             batch.critic_in if self.centralised else None,
@@ -305,25 +339,39 @@ class Trainer:
             batch.value,
             adv,
             target,
+            batch.first if recurrent else None,
         )
-        flat = jax.tree_util.tree_map(lambda x: x.reshape(batch_size, *x.shape[2:]), samples)
+        if recurrent:
+            # Minibatches of whole rollouts: shuffle environments, keep time order, [E, T, ...].
+            units = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), samples)
+            num_units = start_carry.shape[0]
+        else:
+            # Minibatches of single steps: [E * T, ...].
+            units = jax.tree_util.tree_map(lambda x: x.reshape(-1, *x.shape[2:]), samples)
+            num_units = algo.num_envs * algo.num_steps // self.data_shards
 
         def epoch(carry, _):
             params, opt_state, key = carry
             key, perm_key = jax.random.split(key)
-            order = jax.random.permutation(perm_key, batch_size)
-            shuffled = jax.tree_util.tree_map(
-                lambda x: x[order].reshape(minibatches, batch_size // minibatches, *x.shape[1:]), flat
-            )
+            order = jax.random.permutation(perm_key, num_units)
 
-            def minibatch(carry, mb):
+            def split(x):
+                return x[order].reshape(minibatches, num_units // minibatches, *x.shape[1:])
+
+            shuffled = jax.tree_util.tree_map(split, units)
+            carries = split(start_carry) if recurrent else jnp.zeros((minibatches, 0))  # unused
+            if recurrent:  # back to time-major [T, M, ...] inside each minibatch
+                shuffled = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 1, 2), shuffled)
+
+            def minibatch(carry, inputs):
                 params, opt_state = carry
-                grads, info = self._mean(jax.grad(self.loss, has_aux=True)(params, norm, mb))
+                mb, mb_carry = inputs
+                grads, info = self._mean(jax.grad(self.loss, has_aux=True)(params, norm, mb, mb_carry))
                 updates, opt_state = self.tx.update(grads, opt_state, params)
                 info["grad_norm"] = optax.global_norm(grads)
                 return (optax.apply_updates(params, updates), opt_state), info
 
-            (params, opt_state), info = jax.lax.scan(minibatch, (params, opt_state), shuffled)
+            (params, opt_state), info = jax.lax.scan(minibatch, (params, opt_state), (shuffled, carries))
             return (params, opt_state, key), info
 
         (params, opt_state, _), info = jax.lax.scan(
@@ -340,7 +388,7 @@ class Trainer:
         runner = runner.replace(
             params=params, opt_state=opt_state, value_norm=norm, key=key, update=runner.update + 1
         )
-        metrics["env_steps"] = runner.update * batch_size * self.data_shards
+        metrics["env_steps"] = runner.update * algo.num_envs * algo.num_steps
         return runner, metrics
 
 
@@ -370,6 +418,7 @@ def make(
             tuple(config.network.actor_hidden),
             tuple(config.network.critic_hidden),
             config.network.activation,
+            config.network.actor_gru,
         ),
         assignment,
     )

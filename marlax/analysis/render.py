@@ -18,18 +18,16 @@ def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) 
     obs, state = jax.jit(env.reset)(key)
 
     @jax.jit
-    def step(key, obs, state):
+    def step(key, obs, state, carry, first):
         act_key, env_key = jax.random.split(key)
         mask = env.action_mask(state)
-        if greedy:
-            action = trainer.policy.greedy(params["actor"], obs, mask)
-        else:
-            action = trainer.policy.dist(params["actor"], obs, mask).sample(seed=act_key)
-        return env.step(env_key, state, action)
+        action, carry = trainer.policy.act(params["actor"], act_key, obs, mask, carry, first, greedy)
+        return (*env.step(env_key, state, action), carry)
 
     states, total = [state], 0.0
-    for step_key in jax.random.split(key, horizon):
-        obs, state, reward, terminated, truncated, _ = step(step_key, obs, state)
+    carry = trainer.policy.initial_carry()
+    for t, step_key in enumerate(jax.random.split(key, horizon)):
+        obs, state, reward, terminated, truncated, _, carry = step(step_key, obs, state, carry, t == 0)
         states.append(state)
         total += float(reward.sum())
         if bool(terminated) or bool(truncated):

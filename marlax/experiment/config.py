@@ -96,8 +96,10 @@ class NetworkConfig:
     actor_hidden: tuple[int, ...] = doc((64, 64), "actor MLP hidden widths")
     critic_hidden: tuple[int, ...] = doc((64, 64), "critic MLP hidden widths")
     activation: Literal["tanh", "relu"] = doc("tanh", "hidden activation")
+    actor_gru: int = doc(0, "GRU width after the actor's MLP, reset at episode starts (0: feed-forward)")
 
     def __post_init__(self) -> None:
+        _check(self.actor_gru >= 0, f"network.actor_gru must be >= 0, got {self.actor_gru}")
         for name in ("actor_hidden", "critic_hidden"):
             widths = getattr(self, name)
             _check(
@@ -144,6 +146,15 @@ class Config:
     network: NetworkConfig = dataclasses.field(default_factory=NetworkConfig, metadata={"doc": "networks"})
     sharing: SharingConfig = dataclasses.field(default_factory=SharingConfig, metadata={"doc": "sharing"})
     train: TrainConfig = dataclasses.field(default_factory=TrainConfig, metadata={"doc": "training"})
+
+    def __post_init__(self) -> None:
+        algo = self.algo
+        minibatches = 1 if algo.name == "a2c" else algo.num_minibatches
+        _check(
+            not self.network.actor_gru or algo.num_envs % minibatches == 0,
+            f"a recurrent actor (network.actor_gru) learns from whole rollouts: algo.num_envs "
+            f"({algo.num_envs}) must be divisible by algo.num_minibatches ({minibatches})",
+        )
 
     @property
     def num_updates(self) -> int:

@@ -40,26 +40,23 @@ def episodes(
     horizon = env.spec.episode_limit or DEFAULT_HORIZON
     space = env.spec.action_spaces[0]
 
-    def act(key, obs, state):
+    def act(key, obs, state, carry, first):
         mask = env.action_mask(state)
         if mode == "random":
-            return random_action(trainer, key, mask)
-        if mode == "greedy":
-            action = policy.greedy(params["actor"], obs, mask)
-        else:
-            action = policy.dist(params["actor"], obs, mask).sample(seed=key)
-        return action if env.spec.discrete else jnp.clip(action, space.low, space.high)
+            return random_action(trainer, key, mask), carry
+        action, carry = policy.act(params["actor"], key, obs, mask, carry, first, greedy=mode == "greedy")
+        return (action if env.spec.discrete else jnp.clip(action, space.low, space.high)), carry
 
     def one(key):
         reset_key, key = jax.random.split(key)
         obs, state = env.reset(reset_key)
 
         def body(carry, step_key):
-            obs, state, alive, ret, length = carry
+            obs, state, actor_carry, alive, ret, length = carry
             act_key, env_key = jax.random.split(step_key)
-            obs, state, reward, terminated, truncated, info = env.step(
-                env_key, state, act(act_key, obs, state)
-            )
+            first = length == 0  # the episode is not reset inside the scan: only step 0 opens one
+            action, actor_carry = act(act_key, obs, state, actor_carry, first)
+            obs, state, reward, terminated, truncated, info = env.step(env_key, state, action)
             scalars = {
                 k: v.astype(jnp.float32) * alive
                 for k, v in info.items()
@@ -68,10 +65,11 @@ def episodes(
             ret = ret + reward * alive
             length = length + alive
             alive = alive * (1.0 - jnp.logical_or(terminated, truncated))
-            return (obs, state, alive, ret, length), scalars
+            return (obs, state, actor_carry, alive, ret, length), scalars
 
-        init = (obs, state, jnp.ones(()), jnp.zeros(env.spec.num_agents), jnp.zeros(()))
-        (_, _, _, ret, length), scalars = jax.lax.scan(body, init, jax.random.split(key, horizon))
+        returns = jnp.zeros(env.spec.num_agents)
+        init = (obs, state, policy.initial_carry(), jnp.ones(()), returns, jnp.zeros(()))
+        (_, _, _, _, ret, length), scalars = jax.lax.scan(body, init, jax.random.split(key, horizon))
         out = {"return": ret.sum(), "agent_return": ret, "length": length}
         out.update({k: v.sum() / jnp.maximum(length, 1.0) for k, v in scalars.items()})
         return out

@@ -102,9 +102,8 @@ def data_shards(config: cfg.Config, slots: int) -> int:
     count = len(jax.devices())
     algo = config.algo
     local = algo.num_envs // count
-    fits = algo.num_envs % count == 0 and (
-        algo.name == "a2c" or (local * algo.num_steps) % algo.num_minibatches == 0
-    )
+    per_update = local if config.network.actor_gru else local * algo.num_steps  # minibatch units
+    fits = algo.num_envs % count == 0 and (algo.name == "a2c" or per_update % algo.num_minibatches == 0)
     return count if slots == 1 and count > 1 and fits else 1
 
 
@@ -135,7 +134,10 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
 
     mesh = jax.sharding.Mesh(np.array(jax.devices()[:shards]), ("env",))
     split = P(None, "env")  # [S, E, ...]: the environment axis is split
-    spec = algos.RunnerState(P(), P(), split, split, P(), P(), P())
+    spec = algos.RunnerState(
+        params=P(), opt_state=P(), env_state=split, obs=split, value_norm=P(), key=P(), update=P(),
+        carry=split, first=split,
+    )
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
         jax.shard_map(jax.vmap(trainer.init), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)

@@ -30,26 +30,39 @@ class MLP(nn.Module):
 
 
 class Actor(nn.Module):
-    """Observation ``[..., D]`` to action parameters ``[..., A]``.
+    """Observation ``[..., D]`` and recurrent state ``[..., H]`` to action parameters ``[..., A]``.
 
     Discrete: logits. Continuous: Gaussian means, plus a state-independent
     ``log_std [A]`` parameter returned alongside. The output layer is scaled by
     0.01 so the initial policy is close to uniform.
+
+    With ``gru > 0`` a GRU cell of that width sits between the MLP and the
+    output layer (the recurrent agent of EPyMARL and the MAPPO paper); its state
+    ``carry [..., gru]`` is zeroed where ``reset [..., 1]`` is 1 (the first step
+    of an episode) before the cell reads it. With ``gru = 0`` the actor is
+    feed-forward and ``carry`` (``[..., 0]``) passes through unchanged, so one
+    calling convention serves both.
     """
 
     action_dim: int
     hidden: Sequence[int] = (64, 64)
     activation: str = "tanh"
     continuous: bool = False
+    gru: int = 0
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def __call__(
+        self, x: jax.Array, carry: jax.Array, reset: jax.Array
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
         h = MLP(self.hidden, self.activation)(x)
+        if self.gru:
+            carry = carry * (1.0 - reset)
+            carry, h = nn.GRUCell(self.gru)(carry, h)
         out = nn.Dense(self.action_dim, kernel_init=nn.initializers.orthogonal(0.01))(h)
         log_std = self.param("log_std", nn.initializers.zeros, (self.action_dim,))
         if not self.continuous:
             log_std = jnp.zeros_like(log_std)
-        return out, jnp.broadcast_to(log_std, out.shape)
+        return out, jnp.broadcast_to(log_std, out.shape), carry
 
 
 class Critic(nn.Module):

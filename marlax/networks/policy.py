@@ -5,11 +5,20 @@ uses set ``groups[i]``: the sets are gathered to ``[N, ...]`` and the network is
 vmapped over the agent axis, so one code path serves NoPS, FuPS and anything in
 between. With ``K = 1`` the shared network is applied to the whole batch
 directly, which is cheaper than a gather and a vmap.
+
+The actor may be recurrent (``actor_gru > 0``). Every actor call then takes the
+recurrent state ``carry [..., N, H]`` and ``first [...]`` (True where the
+observation opens an episode, which zeroes that state) and returns the next
+state; a feed-forward actor has ``H = 0`` and the same calls, so rollouts,
+evaluation and rendering have one code path. :meth:`sequence_dist` replays a
+whole rollout ``[T, B]`` from its starting state, which is how the learner
+back-propagates through time.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import distrax
@@ -35,6 +44,7 @@ class PolicyConfig:
     actor_hidden: tuple[int, ...] = (64, 64)
     critic_hidden: tuple[int, ...] = (64, 64)
     activation: str = "tanh"
+    actor_gru: int = 0
 
 
 class Policy:
@@ -43,40 +53,65 @@ class Policy:
     def __init__(self, config: PolicyConfig, assignment: Assignment):
         self.config = config
         self.assignment = assignment
-        self.actor = Actor(config.action_dim, config.actor_hidden, config.activation, config.continuous)
+        self.actor = Actor(
+            config.action_dim, config.actor_hidden, config.activation, config.continuous, config.actor_gru
+        )
         self.critic = Critic(config.critic_hidden, config.activation)
 
     @property
     def num_agents(self) -> int:
         return len(self.assignment.groups)
 
+    @property
+    def recurrent(self) -> bool:
+        return self.config.actor_gru > 0
+
+    def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> jax.Array:
+        """Zero recurrent state ``[*batch_shape, N, H]`` (``H = 0`` for a feed-forward actor)."""
+        return jnp.zeros((*batch_shape, self.num_agents, self.config.actor_gru))
+
     def init(self, key: jax.Array) -> dict[str, Params]:
         """Fresh parameters ``{"actor": [K, ...], "critic": [K, ...]}``."""
         k = self.assignment.num_sets
         actor_key, critic_key = jax.random.split(key)
         obs = jnp.zeros((self.config.obs_dim,))
+        carry = jnp.zeros((self.config.actor_gru,))
         crit = jnp.zeros((self.config.critic_dim,))
-        actor = jax.vmap(self.actor.init, in_axes=(0, None))(jax.random.split(actor_key, k), obs)
+        actor = jax.vmap(self.actor.init, in_axes=(0, None, None, None))(
+            jax.random.split(actor_key, k), obs, carry, jnp.ones((1,))
+        )
         critic = jax.vmap(self.critic.init, in_axes=(0, None))(jax.random.split(critic_key, k), crit)
         return {"actor": actor, "critic": critic}
 
-    def _per_agent(self, module: nn.Module, params: Params, x: jax.Array) -> Any:
-        """Apply ``module`` with each agent's parameter set; ``x`` is ``[..., N, F]``."""
+    def _per_agent(self, module: nn.Module, params: Params, *xs: jax.Array) -> Any:
+        """Apply ``module`` with each agent's parameter set; every input is ``[..., N, F]``."""
+        lead = xs[0].shape[:-1]
         if self.assignment.num_sets == 1:
             # One shared set: a plain 2-D matmul over all rows is faster on CPU than a
             # dot_general with several batch dimensions.
             shared = jax.tree_util.tree_map(lambda p: p[0], params)
-            out = module.apply(shared, x.reshape(-1, x.shape[-1]))
-            return jax.tree_util.tree_map(lambda o: o.reshape(*x.shape[:-1], *o.shape[1:]), out)
+            rows = math.prod(lead)
+            out = module.apply(shared, *(x.reshape(rows, x.shape[-1]) for x in xs))
+            return jax.tree_util.tree_map(lambda o: o.reshape(*lead, *o.shape[1:]), out)
         if not self.assignment.is_identity:
             groups = jnp.asarray(self.assignment.groups)
             params = jax.tree_util.tree_map(lambda p: p[groups], params)
-        axis = x.ndim - 2
-        return jax.vmap(module.apply, in_axes=(0, axis), out_axes=axis)(params, x)
+        axis = len(lead) - 1
+        return jax.vmap(module.apply, in_axes=(0, *(axis,) * len(xs)), out_axes=axis)(params, *xs)
+
+    def step(
+        self, actor_params: Params, obs: jax.Array, carry: jax.Array, first: jax.Array
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """One actor step: ``obs [..., N, D]``, ``carry [..., N, H]``, ``first [...]`` ->
+        logits or means ``[..., N, A]``, log-stds ``[..., N, A]``, next ``carry``."""
+        reset = jnp.broadcast_to(first[..., None, None], (*obs.shape[:-1], 1)).astype(obs.dtype)
+        return self._per_agent(self.actor, actor_params, obs, carry, reset)
 
     def action_params(self, actor_params: Params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """``obs [..., N, D]`` -> logits or means ``[..., N, A]`` and log-stds ``[..., N, A]``."""
-        return self._per_agent(self.actor, actor_params, obs)
+        """``obs [..., N, D]`` -> logits or means and log-stds ``[..., N, A]`` (fresh recurrent state)."""
+        lead = obs.shape[:-2]
+        out, log_std, _ = self.step(actor_params, obs, self.initial_carry(lead), jnp.ones(lead, bool))
+        return out, log_std
 
     def distribution(
         self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None
@@ -89,19 +124,57 @@ class Policy:
         return distrax.Categorical(logits=out)
 
     def dist(self, actor_params: Params, obs: jax.Array, mask: jax.Array | None) -> distrax.Distribution:
-        """Action distribution for ``obs [..., N, D]`` with ``mask [..., N, A]``."""
+        """Action distribution for ``obs [..., N, D]`` with ``mask [..., N, A]`` (fresh recurrent state)."""
         out, log_std = self.action_params(actor_params, obs)
         return self.distribution(out, log_std, mask)
+
+    def sequence_dist(
+        self,
+        actor_params: Params,
+        obs: jax.Array,
+        mask: jax.Array | None,
+        carry: jax.Array,
+        first: jax.Array,
+    ) -> distrax.Distribution:
+        """Distributions ``[T, B, N]`` of a rollout ``obs [T, B, N, D]``, ``first [T, B]``,
+        replayed from its starting state ``carry [B, N, H]`` (gradients flow through time)."""
+
+        def body(carry, inputs):
+            o, f = inputs
+            out, log_std, carry = self.step(actor_params, o, carry, f)
+            return carry, (out, log_std)
+
+        _, (out, log_std) = jax.lax.scan(body, carry, (obs, first))
+        return self.distribution(out, log_std, mask)
+
+    def act(
+        self,
+        actor_params: Params,
+        key: jax.Array,
+        obs: jax.Array,
+        mask: jax.Array | None,
+        carry: jax.Array,
+        first: jax.Array,
+        greedy: bool = False,
+    ) -> tuple[jax.Array, jax.Array]:
+        """Actions ``[..., N]`` (or ``[..., N, A]``), sampled or most likely, and the next ``carry``."""
+        out, log_std, carry = self.step(actor_params, obs, carry, first)
+        if greedy:
+            return self.most_likely(out, mask), carry
+        return self.distribution(out, log_std, mask).sample(seed=key), carry
+
+    def most_likely(self, out: jax.Array, mask: jax.Array | None) -> jax.Array:
+        """Argmax of masked logits, or the Gaussian mean ``out`` itself."""
+        if self.config.continuous:
+            return out
+        if mask is not None:
+            out = jnp.where(mask, out, MASKED_LOGIT)
+        return jnp.argmax(out, axis=-1).astype(jnp.int32)
 
     def value(self, critic_params: Params, critic_in: jax.Array) -> jax.Array:
         """``critic_in [..., N, C]`` -> values ``[..., N]``."""
         return self._per_agent(self.critic, critic_params, critic_in)
 
     def greedy(self, actor_params: Params, obs: jax.Array, mask: jax.Array | None) -> jax.Array:
-        """Most likely action: argmax of masked logits, or the Gaussian mean."""
-        out, _ = self.action_params(actor_params, obs)
-        if self.config.continuous:
-            return out
-        if mask is not None:
-            out = jnp.where(mask, out, MASKED_LOGIT)
-        return jnp.argmax(out, axis=-1).astype(jnp.int32)
+        """Most likely action (fresh recurrent state): argmax of masked logits, or the Gaussian mean."""
+        return self.most_likely(self.action_params(actor_params, obs)[0], mask)

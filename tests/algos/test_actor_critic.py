@@ -29,6 +29,7 @@ def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
         final_critic_in=final_value[..., None],
         episode_return=zeros[..., 0],
         episode_end=terminated,
+        first=terminated,
     )
 
 
@@ -41,7 +42,7 @@ def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
     final_value = jnp.full((2, 1, 1), 4.0)
     reward = jnp.ones((2, 1, 1))
     last_obs = jnp.full((1, 1, 1), 8.0)
-    runner = RunnerState(None, None, None, last_obs, ValueNorm.create(), None, None)
+    runner = RunnerState(None, None, None, last_obs, ValueNorm.create(), None, None, None, None)
     runner = runner.replace(params={"critic": None})
     for term, trunc, expected_target in [
         ((True, False), (False, False), 1.0),  # step 0 terminates: no bootstrap

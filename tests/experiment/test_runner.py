@@ -23,15 +23,16 @@ def test_same_seed_gives_identical_metrics(tmp_path):
     assert (a.path / METRICS).read_text() != (c.path / METRICS).read_text()
 
 
-def test_resumed_run_equals_uninterrupted_run(tmp_path):
-    full, summary = train(tmp_path, "full")
+@pytest.mark.parametrize("extra", [[], ["network.actor_gru=8"]], ids=["feedforward", "recurrent"])
+def test_resumed_run_equals_uninterrupted_run(tmp_path, extra):
+    full, summary = train(tmp_path, "full", extra)
     assert summary["finished"]
-    part, partial = train(tmp_path, "part", stop_after_chunks=1)
+    part, partial = train(tmp_path, "part", extra, stop_after_chunks=1)
     assert not partial["finished"]
     rows = part.read_rows(METRICS)
     assert {int(r["update"]) for r in rows} == {1, 2}
     # Resume in a fresh process state: config comes from the run directory.
-    config, preset = runner.resolve(None, TINY, seeds=2)
+    config, preset = runner.resolve(None, TINY + extra, seeds=2)
     resumed = runner.train(config, part, preset, progress=False, log=lambda _: None)
     assert resumed["finished"]
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
