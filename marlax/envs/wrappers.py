@@ -165,17 +165,23 @@ class VecEnv:
     """``num_envs`` copies of ``env`` stepped together, with batch-level auto-reset.
 
     Shapes gain a leading ``E`` axis: ``obs [E, N, D]``, ``reward [E, N]``,
-    ``terminated/truncated [E]``. When any copy finishes, fresh episodes are
-    drawn for the batch under one ``lax.cond`` and selected where done, so
-    steps where no episode ends pay nothing for resets (worlds with a fixed
-    episode length end all copies together). ``info["final_obs"] [E, N, D]``
-    and ``info["final_global_state"] [E, S]`` hold the pre-reset values.
+    ``terminated/truncated [E]``. Copy ``e`` always restarts from the ``e``-th
+    of ``E`` keys split from the step's reset key, and how much is computed
+    depends on how many copies finished (one ``lax.switch``): none, nothing;
+    at most ``reset_slots`` (default ``E / 16``; 0 turns this branch off), only those copies are reset
+    (gathered, reset, scattered back); more, the whole batch is reset and
+    selected where done. All three give the same result; the middle branch is
+    what keeps worlds whose episodes end at scattered times (LBF, coverage)
+    from paying a full batch reset almost every step.
+    ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
+    hold the pre-reset values.
     """
 
-    def __init__(self, env: MultiAgentEnv, num_envs: int):
+    def __init__(self, env: MultiAgentEnv, num_envs: int, reset_slots: int | None = None):
         self.env = env
         self.num_envs = int(num_envs)
         self.spec = env.spec
+        self.reset_slots = max(1, self.num_envs // 16) if reset_slots is None else int(reset_slots)
 
     def reset(self, key: jax.Array):
         return jax.vmap(self.env.reset)(jax.random.split(key, self.num_envs))
@@ -187,11 +193,22 @@ class VecEnv:
         done = jnp.logical_or(terminated, truncated)
         info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
 
-        def with_resets():
-            new_obs, new_state = self.reset(reset_key)
+        reset_keys = jax.random.split(reset_key, self.num_envs)
+
+        def reset_all():
+            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
             return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
 
-        obs, state = jax.lax.cond(jnp.any(done), with_resets, lambda: (obs, state))
+        def reset_some():
+            # The finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
+            idx = jnp.nonzero(done, size=self.reset_slots, fill_value=self.num_envs)[0]
+            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, self.num_envs - 1)])
+            put = lambda old, new: old.at[idx].set(new, mode="drop")  # noqa: E731
+            return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state)
+
+        finished = jnp.sum(done)
+        branch = jnp.where(finished == 0, 0, jnp.where(finished <= self.reset_slots, 1, 2))
+        obs, state = jax.lax.switch(branch, [lambda: (obs, state), reset_some, reset_all])
         return obs, state, reward, terminated, truncated, info
 
     def action_mask(self, state: Any) -> jax.Array:

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+import marlax
 from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
 from marlax.envs.wrappers import AgentId, AutoReset, EpisodeStats, TimeLimit, VecEnv, base_state
 
@@ -83,3 +84,32 @@ def test_vec_env_resets_only_finished_copies():
     np.testing.assert_array_equal(np.asarray(term), [True, False])
     np.testing.assert_array_equal(np.asarray(base_state(state).total), [0, 2])
     np.testing.assert_array_equal(np.asarray(info["final_obs"][:, 0, 0]), [8, 2])
+
+
+def test_vec_env_partial_and_whole_batch_resets_agree():
+    """Resetting only the finished copies (any number of slots) equals resetting the whole batch."""
+    # Random agents next to one food item load it at scattered times (food levels 1: anyone can).
+    env = marlax.make("lbf-v0", size=4, num_food=1, max_food_level=1, max_steps=10)
+    batch = 16
+
+    def trajectory(slots):
+        vec = VecEnv(env, batch, reset_slots=slots)
+
+        def body(carry, key):
+            obs, state = carry
+            act_key, step_key = jax.random.split(key)
+            logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)
+            actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
+            obs, state, _, term, trunc, _ = vec.step(step_key, state, actions)
+            return (obs, state), (obs, state, jnp.sum(term | trunc))
+
+        start = vec.reset(jax.random.PRNGKey(0))
+        return jax.jit(lambda: jax.lax.scan(body, start, jax.random.split(jax.random.PRNGKey(1), 40))[1])()
+
+    whole = trajectory(0)  # no slots: every step with an ending resets the whole batch
+    counts = set(np.asarray(whole[2]).tolist())
+    assert 1 in counts and max(counts) > 2  # both the partial and the whole-batch branch are exercised below
+    for slots in (1, 2, batch):
+        other = trajectory(slots)
+        for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(other), strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
