@@ -398,11 +398,13 @@ def make(
     assignment: Assignment | None = None,
     data_axis: str | None = None,
     data_shards: int = 1,
+    reset_slots: int | None = None,
 ) -> Trainer:
     """Build the trainer for ``config`` on ``env`` (unwrapped world).
 
     ``data_axis``/``data_shards``: train one seed data-parallel over that
     ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments.
+    ``reset_slots``: :class:`~marlax.envs.wrappers.VecEnv`'s (0 when seeds are vmapped).
     """
     assignment = assignment or resolve(config.sharing.scheme, env.spec)
     train_env = build_env(env, assignment)
@@ -427,5 +429,5 @@ def make(
     total = config.num_updates * steps_per_update
     lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
     tx = optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
-    vec = VecEnv(train_env, algo.num_envs // data_shards)
+    vec = VecEnv(train_env, algo.num_envs // data_shards, reset_slots)
     return Trainer(config, train_env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)

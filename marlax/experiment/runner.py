@@ -116,16 +116,37 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     env = make(config.env.id, **config.env.options)
     slots = seed_slots(config.train.seeds)
     shards = data_shards(config, slots)
-    trainer = algos.make(config, env, data_axis="env" if shards > 1 else None, data_shards=shards)
+    # A vmapped seed axis turns every data-dependent branch into a select that runs all branches, so
+    # resetting only the finished environments would cost extra there; one seed runs unvmapped.
+    trainer = algos.make(
+        config,
+        env,
+        data_axis="env" if shards > 1 else None,
+        data_shards=shards,
+        reset_slots=None if slots == 1 else 0,
+    )
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
     if shards > 1:
         return _data_parallel(trainer, shards)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
-    init = jax.jit(jax.vmap(trainer.init))
-    chunk = jax.jit(jax.vmap(trainer.update_chunk), donate_argnums=0, **kwargs)
+    init = jax.jit(over_seeds(trainer.init, slots))
+    chunk = jax.jit(over_seeds(trainer.update_chunk, slots), donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
+
+
+def over_seeds(fn: Callable, slots: int) -> Callable:
+    """``fn`` mapped over a leading seed axis: ``vmap``, or for one slot a plain call on ``x[0]``
+    whose outputs get the axis back (same values, and its ``cond``s stay real branches)."""
+    if slots > 1:
+        return jax.vmap(fn)
+
+    def one(*args):
+        out = fn(*jax.tree_util.tree_map(lambda x: x[0], args))
+        return jax.tree_util.tree_map(lambda x: x[None], out)
+
+    return one
 
 
 def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
@@ -140,11 +161,11 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     )
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
-        jax.shard_map(jax.vmap(trainer.init), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
+        jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
     )
     chunk = jax.jit(
         jax.shard_map(
-            jax.vmap(trainer.update_chunk),
+            over_seeds(trainer.update_chunk, 1),
             mesh=mesh,
             in_specs=(spec,),
             out_specs=(spec, P()),
