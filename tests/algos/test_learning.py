@@ -14,6 +14,17 @@ FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3"]
         (["algo.num_envs=32", "algo.num_steps=32", "algo.num_minibatches=2", "train.chunk_updates=80"], 10.0),
         (
             [
+                "algo.num_envs=32",
+                "algo.num_steps=32",
+                "algo.num_minibatches=2",
+                "train.chunk_updates=80",
+                "network.actor_hidden=[64]",
+                "network.actor_gru=64",
+            ],
+            10.0,
+        ),
+        (
+            [
                 "algo.name=a2c",
                 "algo.num_envs=32",
                 "algo.num_steps=10",
@@ -23,7 +34,7 @@ FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3"]
             3.0,
         ),
     ],
-    ids=["ippo", "ia2c"],
+    ids=["ippo", "ippo_gru", "ia2c"],
 )
 def test_learns_simple_spread(tmp_path, overrides, margin):
     config, preset = runner.resolve(None, FAST + overrides, seeds=1)
