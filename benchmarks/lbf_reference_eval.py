@@ -41,11 +41,12 @@ def main() -> None:
     config, _ = runner.resolve(PRESET, [f"train.total_steps={args.total_steps}"], seeds=1)
     compiled = runner.compile_trainer(config)
     state = compiled.start(runner.seed_keys(config, slots=compiled.slots))
-    done = 0
+    done, chunk = 0, compiled.trainer.chunk_updates
     while done < config.num_updates:
-        state, metrics = compiled.chunk(state)
-        done += compiled.trainer.chunk_updates
-    train_return = float(np.nanmean(np.asarray(metrics["episode_return"])))
+        length = min(chunk, config.num_updates - done)
+        state, metrics = compiled.chunk(state, np.int32(length))
+        done += length
+    train_return = float(np.nanmean(np.asarray(metrics["episode_return"])[:, :length]))
     policy = compiled.trainer.policy
     actor = jax.tree_util.tree_map(lambda x: x[0], state.params)["actor"]
     greedy = jax.jit(lambda obs, mask: policy.greedy(actor, obs, mask))

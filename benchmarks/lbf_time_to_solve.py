@@ -98,7 +98,7 @@ def main() -> None:
     state = init_fn(keys)
     if compiled.placement is not None:  # what Compiled.start does
         state = jax.device_put(state, compiled.placement)
-    chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, state)
+    chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, state, np.int32(chunk))
     eval_fn, compile_eval_s = evaluator(args.mode, state.params)
     compile_s = time.perf_counter() - start
     other = "sample" if args.mode == "greedy" else "greedy"
@@ -114,7 +114,7 @@ def main() -> None:
     train_s = eval_s = 0.0
     while done + chunk <= config.num_updates:
         start = time.perf_counter()
-        state, metrics = chunk_fn(state)
+        state, metrics = chunk_fn(state, np.int32(chunk))
         train_return = np.asarray(metrics["episode_return"])[: args.seeds]  # [S, U], NaN: no episode ended
         train_s += time.perf_counter() - start
         done += chunk

@@ -11,9 +11,10 @@ slots whose results are discarded, one seed per device, or a lone seed
 trained data-parallel); ``seed_slots`` and ``devices_used`` in the output say
 what it chose.
 
-Per seed count it reports: ahead-of-time compile time of the update chunk(s)
-(``chunk.lower(state).compile()``), the time of ``init`` (its compilation
-included), the wall time of training after compilation, env steps per second
+Per seed count it reports: ahead-of-time compile time of the update chunk
+(``chunk.lower(state, active).compile()``; one program serves the last,
+shorter chunk too), the time of ``init`` (its compilation included), the
+wall time of training after compilation, env steps per second
 (all seeds together), the final training return (``episode_return`` averaged
 over the last ``--last-updates`` updates), and the evaluation return of the
 trained policy (``runner.evaluate``, sampled actions) beside uniform random
@@ -38,16 +39,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 
-def train_loop(fns, state, lengths):
-    """Run the compiled chunks in turn; returns ``(state, episode_return [S, U], seconds)``."""
+def train_loop(fn, state, lengths):
+    """Run the compiled chunk for each length in turn; returns ``(state, episode_return [S, U], seconds)``."""
     import jax
     import numpy as np
 
     returns = []
     start = time.perf_counter()
     for length in lengths:
-        state, metrics = fns[length](state)
-        returns.append(np.asarray(jax.device_get(metrics["episode_return"])))
+        state, metrics = fn(state, np.int32(length))
+        returns.append(np.asarray(jax.device_get(metrics["episode_return"]))[:, :length])
     jax.block_until_ready(state)
     return state, np.concatenate(returns, axis=1), time.perf_counter() - start
 
@@ -70,15 +71,12 @@ def measure(args, seeds: int) -> dict:
     lengths = [chunk] * (config.num_updates // chunk)
     if config.num_updates % chunk:
         lengths.append(config.num_updates % chunk)
-    fns = {}
     start = time.perf_counter()
-    for length in sorted(set(lengths), reverse=True):
-        fn = compiled.chunk if length == chunk else runner.compile_trainer(config, length).chunk
-        fns[length] = fn.lower(state).compile()
+    fn = compiled.chunk.lower(state, np.int32(chunk)).compile()  # one program, also for the last chunk
     compile_s = time.perf_counter() - start
 
     load = common.load_average()
-    state, returns, train_s = train_loop(fns, state, lengths)
+    state, returns, train_s = train_loop(fn, state, lengths)
     env_steps = config.num_updates * config.algo.batch_steps * seeds
     last = returns[:seeds, -args.last_updates:]
     per_seed = [float(np.nanmean(r)) if np.isfinite(r).any() else math.nan for r in last]
@@ -118,7 +116,7 @@ def measure(args, seeds: int) -> dict:
         state = jax.block_until_ready(compiled.start(keys))
         with common.BusyLoad(args.load_procs, limit_s=3 * train_s + 60):
             loaded_avg = common.load_average()
-            _, _, loaded_s = train_loop(fns, state, lengths)
+            _, _, loaded_s = train_loop(fn, state, lengths)
         entry["under_load"] = {"busy_processes": args.load_procs, "train_s": round(loaded_s, 3),
                                "env_steps_per_s": round(env_steps / loaded_s, 1),
                                "slowdown": common.ratio(loaded_s, train_s),

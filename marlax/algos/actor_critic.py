@@ -194,9 +194,28 @@ class Trainer:
             jnp.ones((num_envs,), bool),
         )
 
-    def update_chunk(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
-        """``chunk_updates`` updates in one ``lax.scan``; metrics are ``[U]`` per name."""
-        return jax.lax.scan(lambda r, _: self.update(r), runner, None, length=self.chunk_updates)
+    def update_chunk(
+        self, runner: RunnerState, active: jax.Array | None = None
+    ) -> tuple[RunnerState, dict[str, jax.Array]]:
+        """``chunk_updates`` updates in one ``lax.scan``; metrics are ``[U]`` per name.
+
+        ``active`` (``[]`` int32, the same for every seed): only the first
+        ``active`` updates run, the rest leave the state as it is and report
+        zero metrics. The last, shorter chunk of a run thus reuses the compiled
+        program instead of compiling another; the predicate is not batched over
+        seeds, so the skipped updates cost nothing even under ``vmap``.
+        """
+        if active is None:
+            return jax.lax.scan(lambda r, _: self.update(r), runner, None, length=self.chunk_updates)
+        shapes = jax.eval_shape(self.update, runner)[1]
+
+        def skip(r: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
+            return r, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+
+        def body(r: RunnerState, i: jax.Array) -> tuple[RunnerState, dict[str, jax.Array]]:
+            return jax.lax.cond(i < active, self.update, skip, r)
+
+        return jax.lax.scan(body, runner, jnp.arange(self.chunk_updates))
 
     def _values(self, critic_params: Any, critic_in: jax.Array, norm: ValueNorm) -> jax.Array:
         raw = self.policy.value(critic_params, critic_in)

@@ -76,6 +76,9 @@ def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
 class Compiled:
     """A trainer and its compiled, seed-vmapped functions over ``slots`` seed slots.
 
+    ``chunk(state, active)`` runs ``trainer.chunk_updates`` updates of which the
+    first ``active`` (an int32 scalar) take effect; one program serves every chunk.
+
     ``init`` builds the state on one device; :meth:`start` also places it where
     ``chunk`` expects it (``placement``: the seed sharding, or None when ``init``
     already places it). Initialising straight into the seed sharding
@@ -132,7 +135,11 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(over_seeds(trainer.init, slots))
-    chunk = jax.jit(over_seeds(trainer.update_chunk, slots), donate_argnums=0, **kwargs)
+
+    def chunk_fn(state, active):
+        return over_seeds(lambda s: trainer.update_chunk(s, active), slots)(state)
+
+    chunk = jax.jit(chunk_fn, donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
 
 
@@ -163,14 +170,11 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     init = jax.jit(
         jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
     )
+    def chunk_fn(state, active):
+        return over_seeds(lambda s: trainer.update_chunk(s, active), 1)(state)
+
     chunk = jax.jit(
-        jax.shard_map(
-            over_seeds(trainer.update_chunk, 1),
-            mesh=mesh,
-            in_specs=(spec,),
-            out_specs=(spec, P()),
-            check_vma=False,
-        ),
+        jax.shard_map(chunk_fn, mesh=mesh, in_specs=(spec, P()), out_specs=(spec, P()), check_vma=False),
         donate_argnums=0,
     )
     return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), 1)
@@ -281,18 +285,18 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     run_seconds = 0.0
     chunks = 0
     trained = 0
-    fns: dict[int, Callable] = {}
+    chunk_fn = None
     try:
         while done < config.num_updates:
             length = min(chunk_updates, config.num_updates - done)
-            if length not in fns:
-                fn = compiled.chunk if length == chunk_updates else compile_trainer(config, length).chunk
+            active = np.int32(length)
+            if chunk_fn is None:
                 start = time.perf_counter()
-                fns[length] = fn.lower(state).compile()
+                chunk_fn = compiled.chunk.lower(state, active).compile()
                 compile_seconds += time.perf_counter() - start
             start = time.perf_counter()
-            state, metrics = fns[length](state)
-            metrics = jax.device_get(real_seeds(config, metrics))
+            state, metrics = chunk_fn(state, active)
+            metrics = {k: v[:, :length] for k, v in jax.device_get(real_seeds(config, metrics)).items()}
             run_seconds += time.perf_counter() - start
             check_finite(metrics, done, checkpoints.latest())
             rows.extend(metric_rows(config, metrics, done))
