@@ -164,6 +164,32 @@ class BusyLoad:
         self.procs = []
 
 
+def random_rollout(vec: Any, steps: int, sample_actions: Callable[[Any, Any], Any]) -> tuple[Any, Any]:
+    """``(reset, chunk)`` for timing a marlax ``VecEnv`` under random actions.
+
+    ``reset(key) -> (state, obs)``; ``chunk(state, obs, key) -> (state, obs, key, total reward)`` runs
+    ``steps`` steps in one ``lax.scan`` with ``sample_actions(key, state) -> actions [B, N]``.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    def reset(key):
+        obs, state = vec.reset(key)
+        return state, obs
+
+    def chunk(state, obs, key):
+        def body(carry, _):
+            state, obs, key, total = carry
+            key, act_key, step_key = jax.random.split(key, 3)
+            obs, state, reward, _, _, _ = vec.step(step_key, state, sample_actions(act_key, state))
+            return (state, obs, key, total + reward.sum()), None
+
+        (state, obs, key, total), _ = jax.lax.scan(body, (state, obs, key, jnp.zeros(())), None, length=steps)
+        return state, obs, key, total
+
+    return reset, chunk
+
+
 def repeated(chunk_fn: Any, state: Any, obs: Any, key: Any) -> Any:
     """A callable advancing ``chunk_fn(state, obs, key)`` one chunk per call and waiting for it.
 

@@ -55,20 +55,10 @@ def marlax_runner(batch: int, steps: int, devices: int) -> Callable[[], None]:
     local = batch // devices
     vec = VecEnv(env, local)
 
-    def reset(key):
-        obs, state = vec.reset(key)
-        return state, obs
+    def uniform(key, state):
+        return jax.random.randint(key, (local, NUM_AGENTS), 0, num_actions, dtype=jnp.int32)
 
-    def chunk(state, obs, key):
-        def body(carry, _):
-            state, obs, key, total = carry
-            key, act_key, step_key = jax.random.split(key, 3)
-            actions = jax.random.randint(act_key, (local, NUM_AGENTS), 0, num_actions, dtype=jnp.int32)
-            obs, state, reward, _, _, _ = vec.step(step_key, state, actions)
-            return (state, obs, key, total + reward.sum()), None
-
-        (state, obs, key, total), _ = jax.lax.scan(body, (state, obs, key, jnp.zeros(())), None, length=steps)
-        return state, obs, key, total
+    reset, chunk = common.random_rollout(vec, steps, uniform)
 
     if devices == 1:
         reset_fn = jax.jit(reset)

@@ -55,21 +55,11 @@ def marlax_runner(world: dict, batch: int, steps: int) -> Callable[[], None]:
     env = marlax.make(world["marlax_id"], **world["options"])
     vec = VecEnv(env, batch)
 
-    def reset(key):
-        obs, state = vec.reset(key)
-        return state, obs
+    def valid(key, state):  # uniform over each agent's valid actions
+        logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)  # [B, N, A]
+        return jax.random.categorical(key, logits).astype(jnp.int32)
 
-    def chunk(state, obs, key):
-        def body(carry, _):
-            state, obs, key, total = carry
-            key, act_key, step_key = jax.random.split(key, 3)
-            logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)  # [B, N, A]
-            actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
-            obs, state, reward, _, _, _ = vec.step(step_key, state, actions)
-            return (state, obs, key, total + reward.sum()), None
-
-        (state, obs, key, total), _ = jax.lax.scan(body, (state, obs, key, jnp.zeros(())), None, length=steps)
-        return state, obs, key, total
+    reset, chunk = common.random_rollout(vec, steps, valid)
 
     chunk_fn = jax.jit(chunk, donate_argnums=(0, 1))
     key = jax.random.PRNGKey(0)

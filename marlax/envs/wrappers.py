@@ -203,7 +203,9 @@ class VecEnv:
             # The finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
             idx = jnp.nonzero(done, size=self.reset_slots, fill_value=self.num_envs)[0]
             new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, self.num_envs - 1)])
-            put = lambda old, new: old.at[idx].set(new, mode="drop")  # noqa: E731
+            def put(old: jax.Array, new: jax.Array) -> jax.Array:
+                return old.at[idx].set(new, mode="drop")
+
             return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state)
 
         finished = jnp.sum(done)
