@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+from jax.flatten_util import ravel_pytree
 
 from marlax.envs.core import Box, MultiAgentEnv
 from marlax.envs.wrappers import AgentId, EpisodeStats, VecEnv
@@ -172,9 +173,17 @@ class Trainer:
         """A key of this data-parallel shard's own (the key itself when not data-parallel)."""
         return key if self.data_axis is None else jax.random.fold_in(key, jax.lax.axis_index(self.data_axis))
 
-    def _mean(self, x: jax.Array) -> jax.Array:
-        """Mean over data-parallel shards (identity when not data-parallel)."""
-        return x if self.data_axis is None else jax.lax.pmean(x, self.data_axis)
+    def _mean(self, tree: Any) -> Any:
+        """Mean of a float pytree over data-parallel shards (identity when not data-parallel).
+
+        The leaves travel as one flat vector: one all-reduce instead of one per
+        leaf, which on host devices costs a rendezvous each (measured: a
+        gradient step's communication fell from about 0.4 to 0.2 ms).
+        """
+        if self.data_axis is None:
+            return tree
+        flat, unravel = ravel_pytree(tree)
+        return unravel(jax.lax.pmean(flat, self.data_axis))
 
     def init(self, key: jax.Array) -> RunnerState:
         """Fresh parameters, optimiser and environments for one seed (this shard's environments)."""
@@ -241,7 +250,6 @@ class Trainer:
             dist = self.policy.distribution(out, log_std, mask)
             action = dist.sample(seed=act_key)
             log_prob = dist.log_prob(action)
-            value = self._values(params["critic"], cin, runner.value_norm)
             env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
             next_obs, env_state, reward, terminated, truncated, info = self.vec.step(
                 step_key, env_state, env_action
@@ -253,7 +261,7 @@ class Trainer:
                 mask,
                 action,
                 log_prob,
-                value,
+                jnp.zeros(reward.shape),  # value: filled in below, for all steps at once
                 reward,
                 terminated,
                 truncated,
@@ -270,6 +278,9 @@ class Trainer:
             step, start, None, length=self.config.algo.num_steps
         )
         actor_carry = actor_carry if self.policy.recurrent else None
+        # The critic does not act, so its values of the whole rollout come from one batched call
+        # (one large matmul per layer) instead of T small ones inside the loop.
+        batch = batch.replace(value=self._values(params["critic"], batch.critic_in, runner.value_norm))
         return runner.replace(obs=obs, env_state=env_state, carry=actor_carry, first=first), batch
 
     def advantages(self, runner: RunnerState, batch: Batch) -> tuple[jax.Array, jax.Array]:
@@ -372,7 +383,7 @@ class Trainer:
         def epoch(carry, _):
             params, opt_state, key = carry
             key, perm_key = jax.random.split(key)
-            order = jax.random.permutation(perm_key, num_units)
+            order = jnp.argsort(jax.random.uniform(perm_key, (num_units,)))
 
             def split(x):
                 return x[order].reshape(minibatches, num_units // minibatches, *x.shape[1:])

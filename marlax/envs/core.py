@@ -104,6 +104,48 @@ class EnvSpec:
 
 
 @struct.dataclass
+class Entities:
+    """Graph view of a state, for graph and equivariant networks: ``E`` entities,
+    the first ``N`` of them the agents (entity ``i < N`` is agent ``i``).
+
+    Attributes:
+        pos: positions ``[E, 2]`` float32, in the world's own coordinates
+            (each world's ``entities`` says which).
+        vel: velocities ``[E, 2]`` float32 (zeros in grid worlds).
+        kind: entity type id ``[E]`` int32 (documented per world).
+        feat: per-entity features ``[E, F]`` float32 (``F`` may be 0; documented per world).
+        present: ``[E]`` bool, False for an entity the state does not hold now
+            (eaten food, say), whose other fields are then meaningless.
+    """
+
+    pos: jax.Array
+    vel: jax.Array
+    kind: jax.Array
+    feat: jax.Array
+    present: jax.Array
+
+    @classmethod
+    def build(
+        cls,
+        pos: jax.Array,
+        kind: Any,
+        vel: jax.Array | None = None,
+        feat: jax.Array | None = None,
+        present: jax.Array | None = None,
+    ) -> Entities:
+        """Fill the defaults: zero velocities, no features, every entity present."""
+        pos = jnp.asarray(pos, jnp.float32)
+        e = pos.shape[0]
+        return cls(
+            pos=pos,
+            vel=jnp.zeros_like(pos) if vel is None else jnp.asarray(vel, jnp.float32),
+            kind=jnp.asarray(kind, jnp.int32),
+            feat=jnp.zeros((e, 0), jnp.float32) if feat is None else jnp.asarray(feat, jnp.float32),
+            present=jnp.ones((e,), jnp.bool_) if present is None else jnp.asarray(present, jnp.bool_),
+        )
+
+
+@struct.dataclass
 class EnvState:
     """Base of every environment state: the step count within the episode ``[]``."""
 
@@ -143,8 +185,8 @@ class MultiAgentEnv:
         """``[N, D]`` observation of ``state`` (the one ``step`` returned with it)."""
         raise TypeError(f"{type(self).__name__} must define observe")
 
-    def entities(self, state: Any) -> Any:
-        """Positions and features of the entities agents see (graph/equivariant networks)."""
+    def entities(self, state: Any) -> Entities:
+        """Positions and features of the entities of ``state`` (graph/equivariant networks)."""
         raise TypeError(f"{type(self).__name__} does not expose entities")
 
     def render(self, state: Any, ax: Any) -> None:

@@ -2,7 +2,7 @@
 
 ``check_env(env)`` exercises the contract of :mod:`marlax.envs.core`: shapes and
 dtypes, jit and vmap, determinism under a fixed key, finite values, team-level
-termination/truncation flags, the action mask and auto-reset.
+termination/truncation flags, the action mask, auto-reset and the entity view.
 """
 
 from __future__ import annotations
@@ -59,6 +59,7 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     assert bool(jnp.all(jnp.any(mask, axis=-1))), "every agent needs at least one valid action"
     assert jax.jit(env.global_state)(state).shape == (spec.state_dim,)
     assert np.allclose(jax.jit(env.observe)(state), obs)
+    check_entities(env, jax.jit(env.entities)(state))
 
     actions = jax.jit(random_actions, static_argnums=0)(env, key, state)
     obs2, state2, reward, terminated, truncated, info = jax.jit(env.step)(key, state, actions)
@@ -91,3 +92,20 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     vact = jax.jit(jax.vmap(lambda k, s: random_actions(env, k, s)))(jax.random.split(key, batch), vstate)
     out = jax.jit(vec.step)(key, vstate, vact)
     assert out[0].shape == (batch, n, d) and out[2].shape == (batch, n) and out[3].shape == (batch,)
+    batched = jax.jit(jax.vmap(env.entities))(vstate)
+    assert batched.pos.shape[0] == batch and batched.feat.shape[0] == batch
+
+
+def check_entities(env: MultiAgentEnv, ent) -> None:
+    """``entities`` shapes and dtypes: ``E >= N`` entities, the agents first and always present."""
+    n = env.spec.num_agents
+    e = ent.pos.shape[0]
+    assert e >= n and ent.pos.shape == (e, 2) and ent.vel.shape == (e, 2), (ent.pos.shape, ent.vel.shape)
+    assert ent.pos.dtype == jnp.float32 and ent.vel.dtype == jnp.float32
+    assert ent.kind.shape == (e,) and ent.kind.dtype == jnp.int32
+    assert ent.feat.ndim == 2 and ent.feat.shape[0] == e and ent.feat.dtype == jnp.float32
+    assert ent.present.shape == (e,) and ent.present.dtype == jnp.bool_
+    assert bool(jnp.all(ent.present[:n])), "agents are always present"
+    present = np.asarray(ent.present)
+    assert np.all(np.isfinite(np.asarray(ent.pos)[present]))
+    assert np.all(np.isfinite(np.asarray(ent.feat)[present]))

@@ -606,3 +606,13 @@ def test_render_draws_grid_food_and_agents():
     assert len(ax.patches) == 1 + 3 + 3  # food, agents, sight windows
     assert ax.get_ylim() == (6.0, 0.0)
     plt.close(fig)
+
+
+def test_entities_hold_agents_then_food_with_levels():
+    env = marlax.make("lbf-v0")
+    state = _state([(0, 0), (3, 4)], [1, 2], [(1, 1), (5, 5), (7, 2)], [2, 0, 3])
+    ent = env.entities(state)
+    np.testing.assert_array_equal(ent.pos, [(0, 0), (3, 4), (1, 1), (5, 5), (7, 2)])
+    np.testing.assert_array_equal(ent.kind, [0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(ent.feat[:, 0], [1, 2, 2, 0, 3])
+    np.testing.assert_array_equal(ent.present, [True, True, True, False, True])  # the eaten slot is absent

@@ -530,3 +530,24 @@ def test_render(tmp_path):
     assert len(ax.patches) >= env.num_shelves + 2 * 4 + 2
     fig.savefig(tmp_path / "frame.png")
     plt.close(fig)
+
+
+def test_entities_flag_carried_and_requested_shelves():
+    world = Warehouse(layout="tiny", num_agents=2, num_colours=2)
+    _, state = world.reset(jax.random.PRNGKey(3))
+    shelf = int(state.requests[0])
+    state = state.replace(carrying=state.carrying.at[1].set(shelf), agent_dir=state.agent_dir.at[0].set(2))
+    ent = world.entities(state)
+    n, s = 2, world.num_shelves
+    assert ent.pos.shape == (n + s + 2, 2)
+    np.testing.assert_array_equal(ent.kind, [0] * n + [1] * s + [2, 2])
+    np.testing.assert_array_equal(ent.pos[:n], state.agent_pos)
+    np.testing.assert_array_equal(ent.pos[n : n + s], state.shelf_pos)
+    np.testing.assert_array_equal(ent.pos[n + s :], world.goals)
+    np.testing.assert_array_equal(ent.feat[0, :4], [0, 0, 1, 0])  # direction one-hot
+    np.testing.assert_array_equal(ent.feat[:n, 4], [0, 1])  # carrying
+    requested = np.zeros(s)
+    requested[np.asarray(state.requests)] = 1
+    np.testing.assert_array_equal(ent.feat[n : n + s, 5], requested)
+    np.testing.assert_array_equal(ent.feat[n : n + s, 6:].argmax(-1), state.shelf_colour)
+    np.testing.assert_array_equal(ent.feat[:n, 6:].argmax(-1), world.agent_colour)

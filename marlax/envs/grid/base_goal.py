@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.core import Discrete, Entities, EnvSpec, EnvState, MultiAgentEnv
 from marlax.errors import MarlaxError
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
@@ -172,6 +172,12 @@ class _BaseGoalCore(MultiAgentEnv):
     def global_state(self, state: BaseGoalState) -> jax.Array:
         """``[F]`` the features in the paper's order (robot 0 as the 1st agent)."""
         return self.features(state)[0]
+
+    def entities(self, state: BaseGoalState) -> Entities:
+        """Four entities at ``(x, y)``: the two robots (kind 0), then the current task's two
+        targets (kind 1; target ``i`` is robot ``i``'s)."""
+        pos = jnp.concatenate([state.pos, jnp.asarray(self.targets)])
+        return Entities.build(pos, [0, 0, 1, 1])
 
     def render(self, state: BaseGoalState, ax) -> None:
         from matplotlib.patches import Circle

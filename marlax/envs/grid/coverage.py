@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.core import Discrete, Entities, EnvSpec, EnvState, MultiAgentEnv
 from marlax.envs.grid import coverage_maps
 from marlax.errors import MarlaxError
 
@@ -317,6 +317,12 @@ class AreaCoverage(MultiAgentEnv):
         return jnp.concatenate(
             [state.walls.reshape(-1), state.covered.reshape(-1), agents.reshape(-1)]
         ).astype(jnp.float32)
+
+    def entities(self, state: CoverageState) -> Entities:
+        """The ``N`` agents (kind 0) at ``(row, col)``; feature: heading one-hot ``[N, 4]``.
+        Tiles are a grid, not entities: networks read them from the observation."""
+        n = self.spec.num_agents
+        return Entities.build(state.pos, [0] * n, feat=jax.nn.one_hot(state.heading, 4))
 
     def render(self, state: CoverageState, ax) -> None:
         from matplotlib.patches import Rectangle

@@ -119,7 +119,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.core import Discrete, Entities, EnvSpec, EnvState, MultiAgentEnv
 from marlax.envs.grid import lbf_render
 from marlax.errors import MarlaxError
 
@@ -463,6 +463,15 @@ class LevelBasedForaging(MultiAgentEnv):
         food = jnp.concatenate([jnp.where(present, state.food_pos, -1), state.food_level[:, None]], -1)
         players = jnp.concatenate([state.player_pos, state.player_level[:, None]], -1)
         return jnp.concatenate([food.reshape(-1), players.reshape(-1)]).astype(jnp.float32)
+
+    def entities(self, state: LBFState) -> Entities:
+        """``N + F`` entities at ``(row, col)``: the agents (kind 0), then the food slots
+        (kind 1, absent once eaten); feature: the level ``[E, 1]``."""
+        n, f = self.spec.num_agents, state.food_level.shape[0]
+        pos = jnp.concatenate([state.player_pos, state.food_pos])
+        level = jnp.concatenate([state.player_level, state.food_level])[:, None]
+        present = jnp.concatenate([jnp.ones((n,), jnp.bool_), state.food_level > 0])
+        return Entities.build(pos, [0] * n + [1] * f, feat=level, present=present)
 
     def render(self, state: LBFState, ax) -> None:
         lbf_render.draw_lbf(

@@ -148,7 +148,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlax.envs.core import Discrete, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.core import Discrete, Entities, EnvSpec, EnvState, MultiAgentEnv
 from marlax.errors import MarlaxError
 
 LAYOUTS = {"tiny": (1, 3), "small": (2, 3), "medium": (2, 5), "large": (3, 5)}
@@ -518,6 +518,35 @@ class Warehouse(MultiAgentEnv):
             axis=-1,
         )  # [N, 7]
         return jnp.concatenate([shelves.reshape(-1), agents.reshape(-1)])
+
+    def entities(self, state: WarehouseState) -> Entities:
+        """``N + S + 2`` entities at ``(x, y)``: the agents (kind 0), the shelves (kind 1),
+        the goals (kind 2). Features ``[E, 6 + C]``: direction one-hot (4) and carrying
+        (agents), requested (shelves), then the colour one-hot (agents and shelves; ``C``
+        colours)."""
+        n, s = self.spec.num_agents, self.num_shelves
+        c = self.num_colours
+        pos = jnp.concatenate([state.agent_pos, state.shelf_pos, jnp.asarray(self.goals)])
+        requested = jnp.zeros((s,), jnp.bool_).at[state.requests].set(True)
+        agents = jnp.concatenate(
+            [
+                jax.nn.one_hot(state.agent_dir, 4),
+                (state.carrying >= 0)[:, None].astype(jnp.float32),
+                jnp.zeros((n, 1)),
+                jax.nn.one_hot(jnp.asarray(self.agent_colour), c),
+            ],
+            axis=-1,
+        )
+        shelves = jnp.concatenate(
+            [
+                jnp.zeros((s, 5)),
+                requested[:, None].astype(jnp.float32),
+                jax.nn.one_hot(state.shelf_colour, c),
+            ],
+            axis=-1,
+        )
+        feat = jnp.concatenate([agents, shelves, jnp.zeros((2, 6 + c))])
+        return Entities.build(pos, [0] * n + [1] * s + [2] * 2, feat=feat)
 
     def render(self, state: WarehouseState, ax) -> None:
         from matplotlib.patches import Circle, FancyArrow, Rectangle

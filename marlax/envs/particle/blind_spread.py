@@ -8,9 +8,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Discrete, EnvSpec
+from marlax.envs.core import Discrete, Entities, EnvSpec
 from marlax.envs.particle import physics
-from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.render import draw_particles, palette
 from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
@@ -136,7 +136,7 @@ class BlindSpread(ParticleWorld):
 
     def entities(self, state: ParticleState) -> Entities:
         kind = np.concatenate([np.zeros(self.n, np.int32), 1 + np.arange(self.k, dtype=np.int32)])
-        return Entities(pos=state.pos, vel=state.vel, kind=jnp.asarray(kind))
+        return Entities.build(state.pos, kind, vel=state.vel)
 
     def render(self, state: ParticleState, ax) -> None:
         colours = palette(self.k)

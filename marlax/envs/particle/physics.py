@@ -69,21 +69,6 @@ class ParticleState(EnvState):
     vel: jax.Array
 
 
-@struct.dataclass
-class Entities:
-    """Graph view of a world for graph and equivariant networks.
-
-    Attributes:
-        pos: positions ``[E, 2]`` float32; entity ``i < N`` is agent ``i``.
-        vel: velocities ``[E, 2]`` float32.
-        kind: entity type id ``[E]`` int32 (its meaning is documented per world).
-    """
-
-    pos: jax.Array
-    vel: jax.Array
-    kind: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class Bodies:
     """Static properties of the ``E`` entities of a world (numpy arrays ``[E]``).

@@ -6,9 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Box, Discrete, EnvSpec
+from marlax.envs.core import Box, Discrete, Entities, EnvSpec
 from marlax.envs.particle import physics
-from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.render import AGENT_BLUE, LANDMARK_GREY, draw_particles
 from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
@@ -127,7 +127,7 @@ class SimpleSpread(ParticleWorld):
 
     def entities(self, state: ParticleState) -> Entities:
         kind = jnp.asarray([0] * self.n + [1] * self.n, jnp.int32)
-        return Entities(pos=state.pos, vel=state.vel, kind=kind)
+        return Entities.build(state.pos, kind, vel=state.vel)
 
     def render(self, state: ParticleState, ax) -> None:
         colors = [AGENT_BLUE] * self.n + [LANDMARK_GREY] * self.n

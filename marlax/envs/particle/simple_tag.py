@@ -6,9 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from marlax.envs.core import Box, Discrete, EnvSpec
+from marlax.envs.core import Box, Discrete, Entities, EnvSpec
 from marlax.envs.particle import physics
-from marlax.envs.particle.physics import Entities, ParticleState
+from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.render import ADVERSARY_RED, GOOD_GREEN, LANDMARK_GREY, draw_particles
 from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
@@ -148,7 +148,7 @@ class SimpleTag(ParticleWorld):
 
     def entities(self, state: ParticleState) -> Entities:
         kind = jnp.asarray([0] * self.num_adv + [1] * self.num_good + [2] * self.num_obstacles, jnp.int32)
-        return Entities(pos=state.pos, vel=state.vel, kind=kind)
+        return Entities.build(state.pos, kind, vel=state.vel)
 
     def render(self, state: ParticleState, ax) -> None:
         colors = [ADVERSARY_RED] * self.num_adv + [GOOD_GREEN] * self.num_good
