@@ -21,8 +21,12 @@ PACKAGES = ("marlax", "jax", "jaxlib", "flax", "optax", "numpy", "torch", "vmas"
             "pettingzoo", "lbforaging", "rware", "gymnasium")
 
 
-def force_host_devices(count: int) -> None:
-    """Ask XLA for ``count`` CPU devices; must run before jax is imported."""
+def force_host_devices(count: int, marlax_flags: bool = False) -> None:
+    """Ask XLA for ``count`` CPU devices; must run before jax is imported.
+
+    ``marlax_flags``: the settings ``marlax train`` runs with (``marlax.hostflags``),
+    for benchmarks that measure training as the command runs it.
+    """
     if "jax" in sys.modules:
         raise RuntimeError("force_host_devices must run before jax is imported")
     flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
@@ -30,6 +34,10 @@ def force_host_devices(count: int) -> None:
     if count > 1:
         flags.append(f"--xla_force_host_platform_device_count={count}")
     os.environ["XLA_FLAGS"] = " ".join(flags)
+    if marlax_flags:
+        from marlax import hostflags
+
+        hostflags.configure(count)
 
 
 def cpu_model() -> str:
@@ -46,6 +54,28 @@ def cpu_model() -> str:
 def load_average() -> list[float]:
     """The 1, 5 and 15 minute load averages (what ``uptime`` prints)."""
     return [round(x, 2) for x in os.getloadavg()]
+
+
+def cpu_ticks() -> tuple[int, int] | None:
+    """``(stolen, total)`` CPU ticks of the whole machine so far (Linux ``/proc/stat``), or None.
+
+    On a virtual machine the hypervisor may run other guests on these cores; the
+    stolen share of a measurement says how much of its wall time was not ours.
+    """
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def stolen_share(start: tuple[int, int] | None) -> float | None:
+    """Share of the CPU time since ``start`` (from :func:`cpu_ticks`) the hypervisor took."""
+    end = cpu_ticks()
+    if start is None or end is None or end[1] == start[1]:
+        return None
+    return round((end[0] - start[0]) / (end[1] - start[1]), 3)
 
 
 def versions() -> dict[str, str | None]:

@@ -203,7 +203,7 @@ def main() -> None:
     results: dict[str, dict] = {}
     ratios: dict[str, dict] = {}
     skipped: dict[str, dict] = {}
-    load_start = common.load_average()
+    load_start, ticks_start = common.load_average(), common.cpu_ticks()
     for batch in common.parse_ints(args.batches):
         runs: dict[str, Callable[[], None]] = {}
         steps: dict[str, int] = {}
@@ -264,6 +264,7 @@ def main() -> None:
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
+        "cpu_stolen_share": common.stolen_share(ticks_start),  # hypervisor share over the run
         "results": results,
         "ratios": ratios,
         "skipped": skipped,

@@ -113,7 +113,7 @@ def main() -> None:
     import jax
 
     jax.config.update("jax_platforms", "cpu")
-    load_start = common.load_average()
+    load_start, ticks_start = common.load_average(), common.cpu_ticks()
     results: dict[str, dict] = {}
     for name in worlds:
         world = WORLDS[name]
@@ -155,6 +155,7 @@ def main() -> None:
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
+        "cpu_stolen_share": common.stolen_share(ticks_start),  # hypervisor share over the run
         "results": results,
         "notes": {"actions": "uniform over each agent's valid actions (marlax: action_mask; lbforaging: "
                              "its _valid_actions; rware: every action is valid)",

@@ -63,7 +63,7 @@ def main() -> None:
     parser.add_argument("--compile-cache", default=None, help="persistent compilation cache folder")
     parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
-    common.force_host_devices(args.devices)
+    common.force_host_devices(args.devices, marlax_flags=True)
     import jax
     import numpy as np
 
@@ -76,7 +76,7 @@ def main() -> None:
         jax.config.update("jax_compilation_cache_dir", args.compile_cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     imported = time.perf_counter()
-    load_start = common.load_average()
+    load_start, ticks_start = common.load_average(), common.cpu_ticks()
 
     config, preset = runner.resolve(args.preset, args.set, seeds=args.seeds)
     compiled = runner.compile_trainer(config, args.chunk_updates or None)
@@ -158,6 +158,7 @@ def main() -> None:
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
+        "cpu_stolen_share": common.stolen_share(ticks_start),  # hypervisor share over the run
         "solved": solved_at is not None,
         "wall_s_to_threshold": solved_at["wall_s"] if solved_at else None,
         "wall_s_including_imports": round(solved_at["wall_s"] + (imported - process_start), 3)

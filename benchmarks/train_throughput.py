@@ -75,8 +75,9 @@ def measure(args, seeds: int) -> dict:
     fn = compiled.chunk.lower(state, np.int32(chunk)).compile()  # one program, also for the last chunk
     compile_s = time.perf_counter() - start
 
-    load = common.load_average()
+    load, ticks = common.load_average(), common.cpu_ticks()
     state, returns, train_s = train_loop(fn, state, lengths)
+    stolen = common.stolen_share(ticks)
     env_steps = config.num_updates * config.algo.batch_steps * seeds
     last = returns[:seeds, -args.last_updates:]
     per_seed = [float(np.nanmean(r)) if np.isfinite(r).any() else math.nan for r in last]
@@ -102,6 +103,7 @@ def measure(args, seeds: int) -> dict:
         "env_steps_per_s": round(env_steps / train_s, 1),
         "env_steps_per_s_all_slots": round(env_steps / seeds * compiled.slots / train_s, 1),
         "load_average": load,
+        "cpu_stolen_share": stolen,
         "final_train_return_mean": round(float(np.nanmean(per_seed)), 4),
         "final_train_return_per_seed": [round(x, 4) for x in per_seed],
         "eval_mode": mode,
@@ -139,7 +141,7 @@ def main() -> None:
     parser.add_argument("--load-procs", type=int, default=1, help="busy processes for --load")
     parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
-    common.force_host_devices(args.devices)
+    common.force_host_devices(args.devices, marlax_flags=True)
     import jax
 
     jax.config.update("jax_platforms", "cpu")
@@ -175,7 +177,9 @@ def main() -> None:
         "notes": {"seed_slots": "seed slots the runner trains (padding slots are discarded); devices_used: "
                                 "the devices its placement spans",
                   "env_steps_per_s": "the requested seeds together, after compilation, host loop included; "
-                                     "env_steps_per_s_all_slots counts the padding slots too"},
+                                     "env_steps_per_s_all_slots counts the padding slots too",
+                  "cpu_stolen_share": "share of the machine's CPU time the hypervisor gave to other guests "
+                                      "while training (from /proc/stat); high values mean a slowed run"},
     }
     common.emit(result, args.json_out)
 

@@ -12,23 +12,14 @@ from typing import Annotated
 
 import typer
 
+from marlax import hostflags
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=False,
     pretty_exceptions_enable=False,
     help="JAX-native cooperative multi-agent reinforcement learning.",
 )
-
-
-def _use_all_cores() -> None:
-    """One XLA host device per core, so vmapped seeds can be sharded across cores.
-
-    Must run before JAX creates its CPU backend; an explicit setting by the user wins.
-    """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
 def _config_help() -> str:
@@ -180,7 +171,7 @@ def raise_error(message: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning configuration errors into one line and exit code 2."""
-    _use_all_cores()
+    hostflags.configure()
     from marlax.errors import MarlaxError
 
     try:
