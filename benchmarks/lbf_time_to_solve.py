@@ -6,18 +6,19 @@ the learner and its hyperparameters come from the preset
 ``ippo_lbf_8x8_2p_3f`` plus any ``--set`` overrides. Seeds (``--seeds``, 3 by
 default) are one vmapped program. After every compiled chunk of
 ``--chunk-updates`` updates the policy of every seed plays
-``--eval-episodes`` episodes (the ``episodes`` function that
-``runner.evaluate`` uses, compiled once); the clock stops when the mean over
+``--eval-episodes`` episodes (``runner.evaluator``, what ``runner.evaluate``
+runs, compiled once); the clock stops when the mean over
 seeds of the evaluation return (summed over agents; 1.0 means all food
 loaded) reaches ``--threshold``.
 
-``--mode sample`` (the default) draws actions from the policy; ``--mode
-greedy`` takes the most likely action. Greedy play deadlocks in this world:
-two agents that both try to enter one cell, or one that tries to enter the
-cell of an agent waiting to load, stay where they are, see the same
-observation again and repeat the same action until the time limit. Policies
-whose sampled return is 0.98 score about 0.4 greedily, so ``greedy`` is
-offered but is not the solving criterion. ``--watch-other-mode`` also
+``--mode greedy`` (the default, the criterion EPyMARL reports) takes the most
+likely action; ``--mode sample`` draws actions from the policy. Greedy play can
+deadlock in this world: two agents that both try to enter one cell, or one that
+tries to enter the cell of an agent waiting to load, stay where they are, see
+the same observation again and repeat the same action until the time limit.
+The preset's short discount (0.7) makes such waiting costly, which is what
+lifts greedy returns from about 0.5 (discount 0.99) towards sampled ones.
+``--watch-other-mode`` also
 evaluates the other mode after every chunk, off the clock.
 
 Reported: wall time to the threshold counting everything after the imports
@@ -52,7 +53,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3, help="seeds trained together (vmapped)")
     parser.add_argument("--threshold", type=float, default=0.9, help="mean eval return over seeds to reach")
     parser.add_argument("--eval-episodes", type=int, default=32, help="episodes per seed per evaluation")
-    parser.add_argument("--mode", default="sample", choices=("sample", "greedy"),
+    parser.add_argument("--mode", default="greedy", choices=("greedy", "sample"),
                         help="how the policy acts in the evaluations that stop the clock")
     parser.add_argument("--watch-other-mode", action="store_true",
                         help="also evaluate the other mode after every chunk (its time is off the clock)")
@@ -69,7 +70,6 @@ def main() -> None:
 
     from marlax.experiment import config as cfg
     from marlax.experiment import runner
-    from marlax.experiment.evaluate import episodes
 
     jax.config.update("jax_platforms", "cpu")
     if args.compile_cache:
@@ -90,8 +90,7 @@ def main() -> None:
         return fn.lower(*specs).compile(), time.perf_counter() - start
 
     def evaluator(mode, params):
-        fn = jax.jit(jax.vmap(lambda p, k: episodes(trainer, p, k, args.eval_episodes, mode)["return"]))
-        return timed_compile(fn, params, eval_keys)
+        return timed_compile(runner.evaluator(trainer, args.eval_episodes, mode), params, eval_keys)
 
     start = time.perf_counter()
     init_fn, compile_init_s = timed_compile(compiled.init, keys)
@@ -119,7 +118,7 @@ def main() -> None:
         train_s += time.perf_counter() - start
         done += chunk
         start = time.perf_counter()
-        per_seed = np.asarray(eval_fn(state.params, eval_keys))[: args.seeds].mean(axis=1)  # [S]
+        per_seed = np.asarray(eval_fn(state.params, eval_keys)["return"])[: args.seeds].mean(axis=1)  # [S]
         eval_s += time.perf_counter() - start
         now = time.perf_counter() - imported - excluded_s
         point = {"env_steps_per_seed": done * config.algo.batch_steps, "wall_s": round(now, 3),
@@ -130,7 +129,7 @@ def main() -> None:
                 f"{np.round(per_seed, 3).tolist()}  train {point['train_return_mean']:.3f}")
         if args.watch_other_mode:
             start = time.perf_counter()
-            side = np.asarray(other_fn(state.params, eval_keys))[: args.seeds]
+            side = np.asarray(other_fn(state.params, eval_keys)["return"])[: args.seeds]
             point[f"{other}_return_mean"] = round(float(side.mean()), 4)
             excluded_s += time.perf_counter() - start
             line += f"  {other} {point[f'{other}_return_mean']:.3f}"

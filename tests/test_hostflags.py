@@ -16,7 +16,8 @@ def test_configure_adds_devices_and_opt_level(monkeypatch):
 
 
 def test_user_flags_win(monkeypatch):
-    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=1 --xla_backend_optimization_level=3")
+    user = "--xla_force_host_platform_device_count=1 --xla_backend_optimization_level=3"
+    monkeypatch.setenv("XLA_FLAGS", user)
     assert hostflags.configure(devices=4).split() == [
         "--xla_force_host_platform_device_count=1",
         "--xla_backend_optimization_level=3",

@@ -164,6 +164,8 @@ class Trainer:
     chunk_updates: int
     data_axis: str | None = None
     data_shards: int = 1
+    # Jitted functions built on this trainer (evaluation, say), so repeated calls reuse them.
+    compiled_cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def centralised(self) -> bool:
@@ -312,11 +314,11 @@ class Trainer:
         algo = self.config.algo
         adv, target = mb.advantage, mb.target
         if mb.first is None:
-            dist = self.policy.dist(params["actor"], mb.obs, mb.mask)
+            out, log_std = self.policy.action_params(params["actor"], mb.obs)
         else:
-            dist = self.policy.sequence_dist(params["actor"], mb.obs, mb.mask, carry, mb.first)
-        log_prob = dist.log_prob(mb.action)
-        entropy = dist.entropy().mean()
+            out, log_std = self.policy.sequence_params(params["actor"], mb.obs, carry, mb.first)
+        log_prob, entropy = self.policy.log_prob_entropy(out, log_std, mb.mask, mb.action)
+        entropy = entropy.mean()
         value = self.policy.value(params["critic"], mb.obs if mb.critic_in is None else mb.critic_in)
         old_value = mb.value
         if algo.normalize_values:
@@ -458,6 +460,10 @@ def make(
     steps_per_update = 1 if algo.name == "a2c" else algo.update_epochs * algo.num_minibatches
     total = config.num_updates * steps_per_update
     lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
-    tx = optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
+    # The optimiser works on one flat vector of all parameters: a handful of fused ops per step
+    # instead of several per parameter array (measured: Adam's share of a gradient step fell).
+    tx = optax.flatten(
+        optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
+    )
     vec = VecEnv(train_env, algo.num_envs // data_shards, reset_slots)
     return Trainer(config, train_env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)

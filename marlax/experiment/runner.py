@@ -328,13 +328,24 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     return summary
 
 
+def evaluator(trainer: algos.Trainer, num_episodes: int, mode: str) -> Callable:
+    """The jitted, seed-vmapped ``(params [S, ...], keys [S, 2]) -> {name: [S, B]}`` of
+    :func:`~marlax.experiment.evaluate.episodes`, built once per trainer, episode count and
+    mode (later calls reuse its compiled programs)."""
+    cache = trainer.compiled_cache
+    if ("eval", num_episodes, mode) not in cache:
+        cache["eval", num_episodes, mode] = jax.jit(
+            jax.vmap(lambda p, k: episodes(trainer, p, k, num_episodes, mode))
+        )
+    return cache["eval", num_episodes, mode]
+
+
 def evaluate(
     config: cfg.Config, trainer: algos.Trainer, params: Any, num_episodes: int, mode: str
 ) -> dict[str, np.ndarray]:
     """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``)."""
-    keys = seed_keys(config, EVAL_SEED_OFFSET)
-    fn = jax.jit(jax.vmap(lambda p, k: episodes(trainer, p, k, num_episodes, mode)))
-    return jax.device_get(fn(params, keys))
+    keys = seed_keys(config, EVAL_SEED_OFFSET, slots=jax.tree_util.tree_leaves(params)[0].shape[0])
+    return jax.device_get(evaluator(trainer, num_episodes, mode)(params, keys))
 
 
 def eval_rows(config: cfg.Config, results: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:

@@ -128,6 +128,21 @@ class Policy:
         out, log_std = self.action_params(actor_params, obs)
         return self.distribution(out, log_std, mask)
 
+    def sequence_params(
+        self, actor_params: Params, obs: jax.Array, carry: jax.Array, first: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
+        """Logits or means and log-stds ``[T, B, N, A]`` of a rollout ``obs [T, B, N, D]``,
+        ``first [T, B]``, replayed from its starting state ``carry [B, N, H]`` (gradients flow
+        through time)."""
+
+        def body(carry, inputs):
+            o, f = inputs
+            out, log_std, carry = self.step(actor_params, o, carry, f)
+            return carry, (out, log_std)
+
+        _, (out, log_std) = jax.lax.scan(body, carry, (obs, first))
+        return out, log_std
+
     def sequence_dist(
         self,
         actor_params: Params,
@@ -136,16 +151,24 @@ class Policy:
         carry: jax.Array,
         first: jax.Array,
     ) -> distrax.Distribution:
-        """Distributions ``[T, B, N]`` of a rollout ``obs [T, B, N, D]``, ``first [T, B]``,
-        replayed from its starting state ``carry [B, N, H]`` (gradients flow through time)."""
+        """Distributions ``[T, B, N]`` of a rollout (see :meth:`sequence_params`)."""
+        return self.distribution(*self.sequence_params(actor_params, obs, carry, first), mask)
 
-        def body(carry, inputs):
-            o, f = inputs
-            out, log_std, carry = self.step(actor_params, o, carry, f)
-            return carry, (out, log_std)
+    def log_prob_entropy(
+        self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None, action: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
+        """``log pi(action)`` and the entropy, both ``[...]``, of the distribution of ``out``.
 
-        _, (out, log_std) = jax.lax.scan(body, carry, (obs, first))
-        return self.distribution(out, log_std, mask)
+        Discrete heads compute one log-softmax for both (what the learner's loss
+        needs at every gradient step); it equals the masked categorical's values.
+        """
+        if self.config.continuous:
+            dist = self.distribution(out, log_std, mask)
+            return dist.log_prob(action), dist.entropy()
+        logits = out if mask is None else jnp.where(mask, out, MASKED_LOGIT)
+        log_p = jax.nn.log_softmax(logits)
+        chosen = jnp.take_along_axis(log_p, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
+        return chosen, -jnp.sum(jnp.exp(log_p) * log_p, axis=-1)
 
     def act(
         self,

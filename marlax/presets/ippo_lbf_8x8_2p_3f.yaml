@@ -9,6 +9,9 @@ algo:
   num_steps: 16
   lr: 3.0e-3
   ent_coef: 0.02
+  # A short horizon makes waiting costly: with 0.99 greedy play stalled at 0.4-0.6 (agents blocking each
+  # other repeat the same action forever); with 0.7 it reached 0.86 by 1M steps (sampled play: ~0.95 either way).
+  gamma: 0.7
   update_epochs: 2
   num_minibatches: 2
 sharing:
