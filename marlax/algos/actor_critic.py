@@ -218,13 +218,16 @@ class Trainer:
         """
         if active is None:
             return jax.lax.scan(lambda r, _: self.update(r), runner, None, length=self.chunk_updates)
-        shapes = jax.eval_shape(self.update, runner)[1]
+        # Wrapped in jit so that the branch below reuses the trace that finding the output shapes made
+        # (tracing the update is a sizeable part of compiling the chunk).
+        update = jax.jit(self.update)
+        shapes = jax.eval_shape(update, runner)[1]
 
         def skip(r: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
             return r, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
 
         def body(r: RunnerState, i: jax.Array) -> tuple[RunnerState, dict[str, jax.Array]]:
-            return jax.lax.cond(i < active, self.update, skip, r)
+            return jax.lax.cond(i < active, update, skip, r)
 
         return jax.lax.scan(body, runner, jnp.arange(self.chunk_updates))
 
