@@ -134,13 +134,25 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
         return _data_parallel(trainer, shards)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
-    init = jax.jit(over_seeds(trainer.init, slots))
+    init = jax.jit(init_seeds(trainer.init, slots))
 
     def chunk_fn(state, active):
         return over_seeds(lambda s: trainer.update_chunk(s, active), slots)(state)
 
     chunk = jax.jit(chunk_fn, donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
+
+
+def init_seeds(init: Callable, slots: int) -> Callable:
+    """``init`` over a leading axis of keys, one seed after another (``lax.map``), not vmapped.
+
+    A vmapped initialisation of three or more seeds with a GRU actor (the
+    orthogonal initialisers' QR decompositions, batched) hung XLA:CPU
+    (jax 0.10.2) on one device; seed by seed it does not, and it runs once.
+    """
+    if slots == 1:
+        return over_seeds(init, 1)
+    return lambda keys: jax.lax.map(init, keys)
 
 
 def over_seeds(fn: Callable, slots: int) -> Callable:

@@ -137,3 +137,27 @@ def test_one_seed_trains_data_parallel_over_host_devices_and_resumes_exactly(tmp
     rows = RunDir(tmp_path / "full").read_rows(METRICS)
     assert all(np.isfinite(float(r["policy_loss"])) for r in rows)
     assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
+
+
+RECURRENT_INIT = """
+import jax
+from marlax.experiment import runner
+from tests.experiment.tiny import TINY
+overrides = TINY + ["network.actor_gru=64", "network.actor_hidden=[64,64]", "network.critic_hidden=[64,64]"]
+config, _ = runner.resolve(None, overrides, seeds=3)
+compiled = runner.compile_trainer(config)
+state = jax.block_until_ready(compiled.start(runner.seed_keys(config, slots=compiled.slots)))
+assert state.carry.shape == (3, 4, 3, 64)
+"""
+
+
+def test_three_recurrent_seeds_initialise_on_one_device():
+    """Vmapping this initialisation over 3 seeds hung XLA:CPU; seeds are initialised one by one."""
+    import os
+    import pathlib
+    import subprocess
+    import sys
+
+    root = pathlib.Path(__file__).parents[2]
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1", "PYTHONPATH": str(root)}
+    subprocess.run([sys.executable, "-c", RECURRENT_INIT], check=True, env=env, cwd=root, timeout=120)
