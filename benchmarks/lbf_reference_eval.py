@@ -49,8 +49,11 @@ def main() -> None:
     train_return = float(np.nanmean(np.asarray(metrics["episode_return"])[:, :length]))
     policy = compiled.trainer.policy
     actor = jax.tree_util.tree_map(lambda x: x[0], state.params)["actor"]
-    greedy = jax.jit(lambda obs, mask: policy.greedy(actor, obs, mask))
-    sample = jax.jit(lambda obs, mask, key: policy.dist(actor, obs, mask).sample(seed=key))
+    # Policy.act carries a recurrent actor's state from step to step (feed-forward: an empty one).
+    act = jax.jit(
+        lambda key, obs, mask, carry, first, greedy: policy.act(actor, key, obs, mask, carry, first, greedy),
+        static_argnums=5,
+    )
 
     env = gym.make(REFERENCE, disable_env_checker=True)
     results = {}
@@ -59,6 +62,7 @@ def main() -> None:
         for episode in range(args.episodes):
             obs, _ = env.reset(seed=episode)
             total, terminated, truncated, t = 0.0, False, False, 0
+            carry = policy.initial_carry()
             while not (terminated or truncated):
                 valid = env.unwrapped._valid_actions  # {player: [Action]}
                 mask = np.zeros((len(obs), 6), bool)
@@ -66,7 +70,7 @@ def main() -> None:
                     mask[i, [a.value for a in valid[player]]] = True
                 o = jnp.asarray(np.stack(obs), jnp.float32)
                 key = jax.random.PRNGKey(1000 * episode + t)
-                action = greedy(o, mask) if mode == "greedy" else sample(o, mask, key)
+                action, carry = act(key, o, mask, carry, jnp.asarray(t == 0), mode == "greedy")
                 obs, reward, terminated, truncated, _ = env.step(tuple(int(a) for a in np.asarray(action)))
                 total += float(np.sum(reward))
                 t += 1
