@@ -17,9 +17,10 @@ deadlock in this world: two agents that both try to enter one cell, or one that
 tries to enter the cell of an agent waiting to load, stay where they are, see
 the same observation again and repeat the same action until the time limit.
 The preset's short discount (0.7) makes such waiting costly, which is what
-lifts greedy returns from about 0.5 (discount 0.99) towards sampled ones.
-``--watch-other-mode`` also
-evaluates the other mode after every chunk, off the clock.
+lifts greedy returns from about 0.5 (discount 0.99) towards sampled ones, and
+the preset's GRU actor lets greedy play remember that it is stuck.
+``--watch-other-mode`` also evaluates the other mode after every chunk, off
+the clock.
 
 Reported: wall time to the threshold counting everything after the imports
 (building, compiling, training, evaluating), the compile times on their own,

@@ -135,11 +135,7 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(init_seeds(trainer.init, slots))
-
-    def chunk_fn(state, active):
-        return over_seeds(lambda s: trainer.update_chunk(s, active), slots)(state)
-
-    chunk = jax.jit(chunk_fn, donate_argnums=0, **kwargs)
+    chunk = jax.jit(chunk_over_seeds(trainer, slots), donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
 
 
@@ -153,6 +149,15 @@ def init_seeds(init: Callable, slots: int) -> Callable:
     if slots == 1:
         return over_seeds(init, 1)
     return lambda keys: jax.lax.map(init, keys)
+
+
+def chunk_over_seeds(trainer: algos.Trainer, slots: int) -> Callable:
+    """``(state [slots, ...], active) -> (state, metrics [slots, U])``: the trainer's chunk per seed."""
+
+    def chunk(state: Any, active: jax.Array) -> Any:
+        return over_seeds(lambda s: trainer.update_chunk(s, active), slots)(state)
+
+    return chunk
 
 
 def over_seeds(fn: Callable, slots: int) -> Callable:
@@ -182,11 +187,14 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     init = jax.jit(
         jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
     )
-    def chunk_fn(state, active):
-        return over_seeds(lambda s: trainer.update_chunk(s, active), 1)(state)
-
     chunk = jax.jit(
-        jax.shard_map(chunk_fn, mesh=mesh, in_specs=(spec, P()), out_specs=(spec, P()), check_vma=False),
+        jax.shard_map(
+            chunk_over_seeds(trainer, 1),
+            mesh=mesh,
+            in_specs=(spec, P()),
+            out_specs=(spec, P()),
+            check_vma=False,
+        ),
         donate_argnums=0,
     )
     return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), 1)

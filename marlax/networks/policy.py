@@ -33,6 +33,11 @@ Params = Any
 MASKED_LOGIT = -1e9
 
 
+def masked_logits(logits: jax.Array, mask: jax.Array | None) -> jax.Array:
+    """``logits [..., A]`` with the actions ``mask`` rules out pushed to :data:`MASKED_LOGIT`."""
+    return logits if mask is None else jnp.where(mask, logits, MASKED_LOGIT)
+
+
 @dataclasses.dataclass(frozen=True)
 class PolicyConfig:
     """Static description of a policy's networks."""
@@ -119,9 +124,7 @@ class Policy:
         """The action distribution: masked categorical, or diagonal Gaussian."""
         if self.config.continuous:
             return distrax.MultivariateNormalDiag(out, jnp.exp(log_std))
-        if mask is not None:
-            out = jnp.where(mask, out, MASKED_LOGIT)
-        return distrax.Categorical(logits=out)
+        return distrax.Categorical(logits=masked_logits(out, mask))
 
     def dist(self, actor_params: Params, obs: jax.Array, mask: jax.Array | None) -> distrax.Distribution:
         """Action distribution for ``obs [..., N, D]`` with ``mask [..., N, A]`` (fresh recurrent state)."""
@@ -165,8 +168,7 @@ class Policy:
         if self.config.continuous:
             dist = self.distribution(out, log_std, mask)
             return dist.log_prob(action), dist.entropy()
-        logits = out if mask is None else jnp.where(mask, out, MASKED_LOGIT)
-        log_p = jax.nn.log_softmax(logits)
+        log_p = jax.nn.log_softmax(masked_logits(out, mask))
         chosen = jnp.take_along_axis(log_p, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
         return chosen, -jnp.sum(jnp.exp(log_p) * log_p, axis=-1)
 
@@ -190,9 +192,7 @@ class Policy:
         """Argmax of masked logits, or the Gaussian mean ``out`` itself."""
         if self.config.continuous:
             return out
-        if mask is not None:
-            out = jnp.where(mask, out, MASKED_LOGIT)
-        return jnp.argmax(out, axis=-1).astype(jnp.int32)
+        return jnp.argmax(masked_logits(out, mask), axis=-1).astype(jnp.int32)
 
     def value(self, critic_params: Params, critic_in: jax.Array) -> jax.Array:
         """``critic_in [..., N, C]`` -> values ``[..., N]``."""
