@@ -113,6 +113,7 @@ class Batch:
     episode_return: jax.Array
     episode_end: jax.Array
     first: jax.Array
+    carry: jax.Array  # [T, E, N, H]: the actor state each step started from (H = 0 when feed-forward)
 
 
 @struct.dataclass
@@ -121,7 +122,9 @@ class Sample:
     ``[T, M, N, ...]`` in a minibatch of whole rollouts (recurrent actor).
 
     ``critic_in`` is None for an independent critic, which reads ``obs``;
-    ``first`` (``[T, M]``) is None for a feed-forward actor.
+    ``first`` (``[T, M]``, or ``[M]`` with ``carry``) is None for a feed-forward
+    actor; ``carry`` (``[M, N, H]``) is the stored actor state of each step when a
+    recurrent actor learns one step at a time (``network.gru_bptt = false``).
     """
 
     obs: jax.Array
@@ -133,6 +136,7 @@ class Sample:
     advantage: jax.Array
     target: jax.Array
     first: jax.Array | None = None
+    carry: jax.Array | None = None
 
 
 def build_env(env: MultiAgentEnv, assignment: Assignment) -> MultiAgentEnv:
@@ -251,6 +255,7 @@ class Trainer:
             key, act_key, step_key = jax.random.split(key, 3)
             mask = self.vec.action_mask(env_state)
             cin = critic_input(obs, self.vec.global_state(env_state), self.centralised)
+            start_carry = actor_carry
             out, log_std, actor_carry = self.policy.step(params["actor"], obs, actor_carry, first)
             dist = self.policy.distribution(out, log_std, mask)
             action = dist.sample(seed=act_key)
@@ -274,6 +279,7 @@ class Trainer:
                 info["episode_return"].sum(-1),
                 info["episode_end"],
                 first,
+                start_carry,
             )
             next_first = jnp.logical_or(terminated, truncated)  # auto-reset: next_obs opens an episode
             return (next_obs, env_state, actor_carry, next_first, key), transition
@@ -318,6 +324,8 @@ class Trainer:
         adv, target = mb.advantage, mb.target
         if mb.first is None:
             out, log_std = self.policy.action_params(params["actor"], mb.obs)
+        elif mb.carry is not None:  # one step from the stored state
+            out, log_std, _ = self.policy.step(params["actor"], mb.obs, mb.carry, mb.first)
         else:
             out, log_std = self.policy.sequence_params(params["actor"], mb.obs, carry, mb.first)
         log_prob, entropy = self.policy.log_prob_entropy(out, log_std, mb.mask, mb.action)
@@ -364,7 +372,8 @@ class Trainer:
             runner.value_norm.update(target, self.data_axis) if algo.normalize_values else runner.value_norm
         )
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
-        recurrent = self.policy.recurrent
+        stored = self.policy.recurrent and not self.config.network.gru_bptt
+        recurrent = self.policy.recurrent and not stored  # minibatches of whole rollouts
         samples = Sample(
             batch.obs,
             batch.critic_in if self.centralised else None,
@@ -374,7 +383,8 @@ class Trainer:
             batch.value,
             adv,
             target,
-            batch.first if recurrent else None,
+            batch.first if self.policy.recurrent else None,
+            batch.carry if stored else None,
         )
         if recurrent:
             # Minibatches of whole rollouts: shuffle environments, keep time order, [E, T, ...].

@@ -168,11 +168,14 @@ class VecEnv:
     ``terminated/truncated [E]``. Copy ``e`` always restarts from the ``e``-th
     of ``E`` keys split from the step's reset key, and how much is computed
     depends on how many copies finished (one ``lax.switch``): none, nothing;
-    at most ``reset_slots`` (default ``E / 16``; 0 turns this branch off), only those copies are reset
+    at most ``reset_slots`` (default ``E / 16``), only those copies are reset
     (gathered, reset, scattered back); more, the whole batch is reset and
     selected where done. All three give the same result; the middle branch is
     what keeps worlds whose episodes end at scattered times (LBF, coverage)
-    from paying a full batch reset almost every step.
+    from paying a full batch reset almost every step. ``reset_slots = 0``
+    (what vmapped seeds use: under ``vmap`` every branch runs) keeps only the
+    whole-batch reset, so the program holds one copy of the reset (each copy is
+    a few dozen kernels to compile).
     ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
     hold the pre-reset values.
     """
@@ -195,22 +198,27 @@ class VecEnv:
 
         reset_keys = jax.random.split(reset_key, self.num_envs)
 
-        def reset_all():
-            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
-            return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
-
         def reset_some():
             # The finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
             idx = jnp.nonzero(done, size=self.reset_slots, fill_value=self.num_envs)[0]
             new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, self.num_envs - 1)])
+
             def put(old: jax.Array, new: jax.Array) -> jax.Array:
                 return old.at[idx].set(new, mode="drop")
 
             return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state)
 
+        def reset_all():
+            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
+            return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
+
         finished = jnp.sum(done)
-        branch = jnp.where(finished == 0, 0, jnp.where(finished <= self.reset_slots, 1, 2))
-        obs, state = jax.lax.switch(branch, [lambda: (obs, state), reset_some, reset_all])
+        if self.reset_slots == 0:
+            branch, branches = jnp.minimum(finished, 1), [lambda: (obs, state), reset_all]
+        else:
+            branch = jnp.where(finished == 0, 0, jnp.where(finished <= self.reset_slots, 1, 2))
+            branches = [lambda: (obs, state), reset_some, reset_all]
+        obs, state = jax.lax.switch(branch, branches)
         return obs, state, reward, terminated, truncated, info
 
     def action_mask(self, state: Any) -> jax.Array:

@@ -97,6 +97,11 @@ class NetworkConfig:
     critic_hidden: tuple[int, ...] = doc((64, 64), "critic MLP hidden widths")
     activation: Literal["tanh", "relu"] = doc("tanh", "hidden activation")
     actor_gru: int = doc(0, "GRU width after the actor's MLP, reset at episode starts (0: feed-forward)")
+    gru_bptt: bool = doc(
+        True,
+        "recurrent actor: back-propagate through whole rollouts (false: train each step from the state "
+        "the rollout stored, gradients cut at one step; much cheaper)",
+    )
 
     def __post_init__(self) -> None:
         _check(self.actor_gru >= 0, f"network.actor_gru must be >= 0, got {self.actor_gru}")
@@ -151,10 +156,15 @@ class Config:
         algo = self.algo
         minibatches = 1 if algo.name == "a2c" else algo.num_minibatches
         _check(
-            not self.network.actor_gru or algo.num_envs % minibatches == 0,
+            not (self.network.actor_gru and self.network.gru_bptt) or algo.num_envs % minibatches == 0,
             f"a recurrent actor (network.actor_gru) learns from whole rollouts: algo.num_envs "
             f"({algo.num_envs}) must be divisible by algo.num_minibatches ({minibatches})",
         )
+
+    @property
+    def sequence_minibatches(self) -> bool:
+        """Minibatches are whole rollouts (a recurrent actor trained through time), not steps."""
+        return bool(self.network.actor_gru) and self.network.gru_bptt
 
     @property
     def num_updates(self) -> int:

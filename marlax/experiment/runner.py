@@ -105,7 +105,7 @@ def data_shards(config: cfg.Config, slots: int) -> int:
     count = len(jax.devices())
     algo = config.algo
     local = algo.num_envs // count
-    per_update = local if config.network.actor_gru else local * algo.num_steps  # minibatch units
+    per_update = local if config.sequence_minibatches else local * algo.num_steps  # minibatch units
     fits = algo.num_envs % count == 0 and (algo.name == "a2c" or per_update % algo.num_minibatches == 0)
     return count if slots == 1 and count > 1 and fits else 1
 

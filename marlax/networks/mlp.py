@@ -29,6 +29,19 @@ class MLP(nn.Module):
         return x
 
 
+def _orthogonal_blocks(blocks: int):
+    """Initialiser of a ``[H, blocks * H]`` kernel: ``blocks`` independent orthogonal ``[H, H]`` blocks."""
+
+    def init(key: jax.Array, shape: tuple[int, ...], dtype=jnp.float32) -> jax.Array:
+        width = shape[1] // blocks
+        keys = jax.random.split(key, blocks)
+        return jnp.concatenate(
+            [nn.initializers.orthogonal()(k, (shape[0], width), dtype) for k in keys], axis=-1
+        )
+
+    return init
+
+
 class Actor(nn.Module):
     """Observation ``[..., D]`` and recurrent state ``[..., H]`` to action parameters ``[..., A]``.
 
@@ -36,12 +49,25 @@ class Actor(nn.Module):
     ``log_std [A]`` parameter returned alongside. The output layer is scaled by
     0.01 so the initial policy is close to uniform.
 
-    With ``gru > 0`` a GRU cell of that width sits between the MLP and the
-    output layer (the recurrent agent of EPyMARL and the MAPPO paper); its state
+    With ``gru > 0`` a GRU of that width sits between the MLP and the output
+    layer (the recurrent agent of EPyMARL and the MAPPO paper); its state
     ``carry [..., gru]`` is zeroed where ``reset [..., 1]`` is 1 (the first step
     of an episode) before the cell reads it. With ``gru = 0`` the actor is
     feed-forward and ``carry`` (``[..., 0]``) passes through unchanged, so one
     calling convention serves both.
+
+    The GRU (gates reset r, update z, candidate n; the formulation of PyTorch,
+    cuDNN and flax's ``GRUCell``)::
+
+        r = sigmoid(W_r x + U_r h + b_r)      z = sigmoid(W_z x + U_z h + b_z)
+        n = tanh(W_n x + b_n + r * (U_n h + c_n))      h' = (1 - z) * n + z * h
+
+    is written here rather than taken from ``flax.linen.GRUCell`` because that
+    cell applies six small matrix products inside every step. Here the input
+    products ``W x + b`` are one ``[F, 3H]`` product (:meth:`encode`), which a
+    replay of a rollout ``[T, B]`` computes for every step at once, and the
+    recurrence (:meth:`recur`) is one ``[H, 3H]`` product per step; the
+    output layer (:meth:`head`) again runs on all steps at once.
     """
 
     action_dim: int
@@ -50,19 +76,49 @@ class Actor(nn.Module):
     continuous: bool = False
     gru: int = 0
 
-    @nn.compact
+    def setup(self) -> None:
+        self.torso = MLP(self.hidden, self.activation)
+        if self.gru:
+            self.gru_input = nn.Dense(3 * self.gru, name="gru_input")  # W and b of the three gates
+            self.gru_hidden = nn.Dense(
+                3 * self.gru, use_bias=False, kernel_init=_orthogonal_blocks(3), name="gru_hidden"
+            )  # U
+            self.gru_candidate_bias = self.param("gru_candidate_bias", nn.initializers.zeros, (self.gru,))
+        self.out = nn.Dense(self.action_dim, kernel_init=nn.initializers.orthogonal(0.01))
+        self.log_std = self.param("log_std", nn.initializers.zeros, (self.action_dim,))
+
+    def encode(self, x: jax.Array) -> jax.Array:
+        """``x [..., D]`` -> the GRU's input products ``[..., 3H]`` (the MLP features when feed-forward)."""
+        h = self.torso(x)
+        return self.gru_input(h) if self.gru else h
+
+    def recur(self, carry: jax.Array, encoded: jax.Array, reset: jax.Array) -> jax.Array:
+        """One GRU step: ``carry [..., H]``, ``encode``'s ``[..., 3H]``, ``reset [..., 1]`` -> ``[..., H]``."""
+        if not self.gru:
+            return carry
+        carry = carry * (1.0 - reset)
+        x_r, x_z, x_n = jnp.split(encoded, 3, axis=-1)
+        h_r, h_z, h_n = jnp.split(self.gru_hidden(carry), 3, axis=-1)
+        r = nn.sigmoid(x_r + h_r)
+        z = nn.sigmoid(x_z + h_z)
+        n = jnp.tanh(x_n + r * (h_n + self.gru_candidate_bias))
+        return (1.0 - z) * n + z * carry
+
+    def head(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Features ``[..., F]`` (the GRU state, or ``encode``'s output when feed-forward) ->
+        logits or means and log-stds ``[..., A]``."""
+        out = self.out(h)
+        log_std = self.log_std if self.continuous else jnp.zeros_like(self.log_std)
+        return out, jnp.broadcast_to(log_std, out.shape)
+
     def __call__(
         self, x: jax.Array, carry: jax.Array, reset: jax.Array
     ) -> tuple[jax.Array, jax.Array, jax.Array]:
-        h = MLP(self.hidden, self.activation)(x)
-        if self.gru:
-            carry = carry * (1.0 - reset)
-            carry, h = nn.GRUCell(self.gru)(carry, h)
-        out = nn.Dense(self.action_dim, kernel_init=nn.initializers.orthogonal(0.01))(h)
-        log_std = self.param("log_std", nn.initializers.zeros, (self.action_dim,))
-        if not self.continuous:
-            log_std = jnp.zeros_like(log_std)
-        return out, jnp.broadcast_to(log_std, out.shape), carry
+        encoded = self.encode(x)
+        if not self.gru:
+            return (*self.head(encoded), carry)
+        carry = self.recur(carry, encoded, reset)
+        return (*self.head(carry), carry)
 
 
 class Critic(nn.Module):

@@ -18,6 +18,7 @@ back-propagates through time.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
@@ -88,21 +89,23 @@ class Policy:
         critic = jax.vmap(self.critic.init, in_axes=(0, None))(jax.random.split(critic_key, k), crit)
         return {"actor": actor, "critic": critic}
 
-    def _per_agent(self, module: nn.Module, params: Params, *xs: jax.Array) -> Any:
-        """Apply ``module`` with each agent's parameter set; every input is ``[..., N, F]``."""
+    def _per_agent(self, module: nn.Module, params: Params, *xs: jax.Array, method: Any = None) -> Any:
+        """Apply ``module`` (its ``method``, ``__call__`` by default) with each agent's parameter
+        set; every input is ``[..., N, F]``."""
+        apply = functools.partial(module.apply, method=method)
         lead = xs[0].shape[:-1]
         if self.assignment.num_sets == 1:
             # One shared set: a plain 2-D matmul over all rows is faster on CPU than a
             # dot_general with several batch dimensions.
             shared = jax.tree_util.tree_map(lambda p: p[0], params)
             rows = math.prod(lead)
-            out = module.apply(shared, *(x.reshape(rows, x.shape[-1]) for x in xs))
+            out = apply(shared, *(x.reshape(rows, x.shape[-1]) for x in xs))
             return jax.tree_util.tree_map(lambda o: o.reshape(*lead, *o.shape[1:]), out)
         if not self.assignment.is_identity:
             groups = jnp.asarray(self.assignment.groups)
             params = jax.tree_util.tree_map(lambda p: p[groups], params)
         axis = len(lead) - 1
-        return jax.vmap(module.apply, in_axes=(0, *(axis,) * len(xs)), out_axes=axis)(params, *xs)
+        return jax.vmap(apply, in_axes=(0, *(axis,) * len(xs)), out_axes=axis)(params, *xs)
 
     def step(
         self, actor_params: Params, obs: jax.Array, carry: jax.Array, first: jax.Array
@@ -136,15 +139,23 @@ class Policy:
     ) -> tuple[jax.Array, jax.Array]:
         """Logits or means and log-stds ``[T, B, N, A]`` of a rollout ``obs [T, B, N, D]``,
         ``first [T, B]``, replayed from its starting state ``carry [B, N, H]`` (gradients flow
-        through time)."""
+        through time).
 
-        def body(carry, inputs):
-            o, f = inputs
-            out, log_std, carry = self.step(actor_params, o, carry, f)
-            return carry, (out, log_std)
+        Only the recurrence runs step by step; the MLP, the GRU's input products and the
+        output layer each run once on all ``T * B`` rows.
+        """
+        encoded = self._per_agent(self.actor, actor_params, obs, method=Actor.encode)  # [T, B, N, 3H]
+        if not self.recurrent:
+            return self._per_agent(self.actor, actor_params, encoded, method=Actor.head)
+        resets = jnp.broadcast_to(first[..., None, None], (*obs.shape[:-1], 1)).astype(obs.dtype)
 
-        _, (out, log_std) = jax.lax.scan(body, carry, (obs, first))
-        return out, log_std
+        def body(h, inputs):
+            x, reset = inputs
+            h = self._per_agent(self.actor, actor_params, h, x, reset, method=Actor.recur)
+            return h, h
+
+        _, states = jax.lax.scan(body, carry, (encoded, resets))  # [T, B, N, H]
+        return self._per_agent(self.actor, actor_params, states, method=Actor.head)
 
     def sequence_dist(
         self,

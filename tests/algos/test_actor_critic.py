@@ -30,6 +30,7 @@ def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
         episode_return=zeros[..., 0],
         episode_end=terminated,
         first=terminated,
+        carry=zeros[..., :0],
     )
 
 
@@ -82,3 +83,21 @@ def test_every_variant_updates_and_stays_finite(overrides):
     moved = jax.tree_util.tree_map(lambda a, b: bool(jnp.any(a != b)), state.params, new.params)
     assert all(jax.tree_util.tree_leaves(moved["critic"]))
     assert int(new.update) == 1
+
+
+@pytest.mark.parametrize("bptt", [True, False], ids=["through_time", "stored_state"])
+def test_recurrent_learner_replays_the_behaviour_policy(bptt):
+    """With a negligible learning rate every gradient step sees the rollout's own log-probabilities again:
+    the replay through time, or one step from the state the rollout stored, must recompute them."""
+    tr = trainer("algo.lr=1e-12", "network.actor_gru=8", f"network.gru_bptt={str(bptt).lower()}")
+    state = jax.jit(tr.init)(jax.random.PRNGKey(0))
+    # A sharp policy (the output layer starts near zero), so that a wrong replay shows in the ratio.
+    out = state.params["actor"]["params"]["out"]
+    sharp = {**out, "kernel": out["kernel"] * 300.0}
+    actor = {"params": {**state.params["actor"]["params"], "out": sharp}}
+    state = state.replace(params={**state.params, "actor": actor})
+    state, _ = jax.jit(tr.update)(state)  # a second update starts from a non-zero recurrent state
+    assert float(jnp.abs(state.carry).max()) > 0
+    _, metrics = jax.jit(tr.update)(state)
+    assert abs(float(metrics["approx_kl"])) < 1e-6
+    assert np.isfinite(float(metrics["policy_loss"]))
