@@ -17,8 +17,22 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-PACKAGES = ("marlax", "jax", "jaxlib", "flax", "optax", "numpy", "torch", "vmas", "jaxmarl", "mpe2",
-            "pettingzoo", "lbforaging", "rware", "gymnasium")
+PACKAGES = (
+    "marlax",
+    "jax",
+    "jaxlib",
+    "flax",
+    "optax",
+    "numpy",
+    "torch",
+    "vmas",
+    "jaxmarl",
+    "mpe2",
+    "pettingzoo",
+    "lbforaging",
+    "rware",
+    "gymnasium",
+)
 
 
 def force_host_devices(count: int, marlax_flags: bool = False) -> None:
@@ -29,8 +43,9 @@ def force_host_devices(count: int, marlax_flags: bool = False) -> None:
     """
     if "jax" in sys.modules:
         raise RuntimeError("force_host_devices must run before jax is imported")
-    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
-             if "xla_force_host_platform_device_count" not in f]
+    flags = [
+        f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_force_host_platform_device_count" not in f
+    ]
     if count > 1:
         flags.append(f"--xla_force_host_platform_device_count={count}")
     os.environ["XLA_FLAGS"] = " ".join(flags)
@@ -181,8 +196,14 @@ class BusyLoad:
     def __enter__(self) -> BusyLoad:
         env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
         for _ in range(self.processes):
-            self.procs.append(subprocess.Popen([sys.executable, "-c", self.CODE.format(limit=self.limit_s)],
-                                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            self.procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", self.CODE.format(limit=self.limit_s)],
+                    env=env,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
         time.sleep(0.5)  # let the processes start before timing begins
         return self
 

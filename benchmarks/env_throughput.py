@@ -77,8 +77,10 @@ def marlax_runner(batch: int, steps: int, devices: int) -> Callable[[], None]:
             return state, obs, key[None], total[None]
 
         reset_fn = jax.jit(jax.shard_map(sharded_reset, mesh=mesh, in_specs=spec, out_specs=spec))
-        chunk_fn = jax.jit(jax.shard_map(sharded_chunk, mesh=mesh, in_specs=spec, out_specs=spec,
-                                         check_vma=False), donate_argnums=(0, 1))
+        chunk_fn = jax.jit(
+            jax.shard_map(sharded_chunk, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False),
+            donate_argnums=(0, 1),
+        )
         key = jax.device_put(jax.random.split(jax.random.PRNGKey(0), devices), NamedSharding(mesh, spec))
         state, obs = reset_fn(key)
 
@@ -90,8 +92,9 @@ def jaxmarl_runner(batch: int, steps: int) -> Callable[[], None]:
     import jax.numpy as jnp
     import jaxmarl
 
-    env = jaxmarl.make("MPE_simple_spread_v3", num_agents=NUM_AGENTS, num_landmarks=NUM_AGENTS,
-                       max_steps=EPISODE)
+    env = jaxmarl.make(
+        "MPE_simple_spread_v3", num_agents=NUM_AGENTS, num_landmarks=NUM_AGENTS, max_steps=EPISODE
+    )
     agents = list(env.agents)
     num_actions = env.action_space(agents[0]).n
 
@@ -123,8 +126,15 @@ def vmas_runner(batch: int, steps: int, threads: int) -> Callable[[], None]:
     import vmas
 
     torch.set_num_threads(threads)
-    env = vmas.make_env("simple_spread", num_envs=batch, device="cpu", continuous_actions=False,
-                        max_steps=EPISODE, seed=0, n_agents=NUM_AGENTS)
+    env = vmas.make_env(
+        "simple_spread",
+        num_envs=batch,
+        device="cpu",
+        continuous_actions=False,
+        max_steps=EPISODE,
+        seed=0,
+        n_agents=NUM_AGENTS,
+    )
     env.reset()
     sizes = [space.n for space in env.action_space]
     gen = torch.Generator().manual_seed(0)
@@ -150,8 +160,10 @@ def mpe2_runner(batch: int, steps: int) -> Callable[[], None]:
     import numpy as np
     from mpe2 import simple_spread_v3
 
-    envs = [simple_spread_v3.parallel_env(N=NUM_AGENTS, max_cycles=EPISODE, continuous_actions=False)
-            for _ in range(batch)]
+    envs = [
+        simple_spread_v3.parallel_env(N=NUM_AGENTS, max_cycles=EPISODE, continuous_actions=False)
+        for _ in range(batch)
+    ]
     for i, env in enumerate(envs):
         env.reset(seed=i)
     agents = list(envs[0].possible_agents)
@@ -175,15 +187,27 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batches", default="1,64,1024,4096", help="comma-separated batch sizes")
     parser.add_argument("--steps", type=int, default=500, help="batched steps per timed repeat (JAX, VMAS)")
-    parser.add_argument("--python-steps", type=int, default=200,
-                        help="steps per environment copy per timed repeat for the mpe2 Python loop")
+    parser.add_argument(
+        "--python-steps",
+        type=int,
+        default=200,
+        help="steps per environment copy per timed repeat for the mpe2 Python loop",
+    )
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per contender (median kept)")
     parser.add_argument("--libs", default=",".join(LIBS), help=f"comma-separated subset of {','.join(LIBS)}")
-    parser.add_argument("--marlax-devices", type=int, default=1,
-                        help="also run marlax split over this many XLA host devices (marlax_sharded)")
+    parser.add_argument(
+        "--marlax-devices",
+        type=int,
+        default=1,
+        help="also run marlax split over this many XLA host devices (marlax_sharded)",
+    )
     parser.add_argument("--torch-threads", type=int, default=2, help="torch threads for VMAS")
-    parser.add_argument("--mpe2-max-batch", type=int, default=64,
-                        help="largest batch the mpe2 Python loop runs (copies stepped in turn)")
+    parser.add_argument(
+        "--mpe2-max-batch",
+        type=int,
+        default=64,
+        help="largest batch the mpe2 Python loop runs (copies stepped in turn)",
+    )
     parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
 
@@ -247,20 +271,28 @@ def main() -> None:
         rates = {lib: entry[lib]["steps_per_s"] for lib in times}
         ratios[str(batch)] = {
             f"{mine}/{other}": common.ratio(rates[mine], rates[other])
-            for mine in ("marlax", "marlax_sharded") if mine in rates
-            for other in rates if other != mine
+            for mine in ("marlax", "marlax_sharded")
+            if mine in rates
+            for other in rates
+            if other != mine
         }
         print(f"batch {batch}: " + ", ".join(f"{k} {v:,.0f}/s" for k, v in rates.items()), file=sys.stderr)
 
     result = {
         "benchmark": "env_throughput",
         "task": f"simple_spread, {NUM_AGENTS} agents and landmarks, discrete actions, uniform random "
-                f"actions, {EPISODE}-step episodes with auto-reset",
+        f"actions, {EPISODE}-step episodes with auto-reset",
         "unit": "env steps per second (one step of a batch of B environments counts B)",
-        "settings": {"batches": common.parse_ints(args.batches), "steps": args.steps,
-                     "python_steps": args.python_steps, "repeats": args.repeats, "libs": libs,
-                     "marlax_devices": args.marlax_devices, "torch_threads": args.torch_threads,
-                     "mpe2_max_batch": args.mpe2_max_batch},
+        "settings": {
+            "batches": common.parse_ints(args.batches),
+            "steps": args.steps,
+            "python_steps": args.python_steps,
+            "repeats": args.repeats,
+            "libs": libs,
+            "marlax_devices": args.marlax_devices,
+            "torch_threads": args.torch_threads,
+            "mpe2_max_batch": args.mpe2_max_batch,
+        },
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
@@ -270,7 +302,7 @@ def main() -> None:
         "skipped": skipped,
         "notes": {
             "first_call_s": "the untimed first repeat, which includes compilation for the JAX contenders "
-                            "(a second untimed repeat follows before timing)",
+            "(a second untimed repeat follows before timing)",
             "vmas": "VMAS's own simple_spread scenario: its physics, 14-dim observations, 9 discrete actions",
             "jaxmarl": "jaxmarl's step computes a reset for every environment on every step (its auto-reset)",
         },

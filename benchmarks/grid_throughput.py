@@ -31,8 +31,14 @@ import common  # noqa: E402
 WORLDS = {
     "lbf": {
         "marlax_id": "lbf-v0",
-        "options": {"size": 8, "num_agents": 2, "num_food": 3, "min_player_level": 1, "max_player_level": 2,
-                    "max_steps": 50},
+        "options": {
+            "size": 8,
+            "num_agents": 2,
+            "num_food": 3,
+            "min_player_level": 1,
+            "max_player_level": 2,
+            "max_steps": 50,
+        },
         "reference": "Foraging-8x8-2p-3f-v3",
         "package": "lbforaging",
     },
@@ -78,10 +84,12 @@ def reference_runner(name: str, world: dict, batch: int, steps: int) -> Callable
     rng = np.random.default_rng(0)
 
     if name == "lbf":
+
         def actions(env):
             valid = env.unwrapped._valid_actions  # the reference's own mask: {player: [Action]}
             return [valid[p][rng.integers(len(valid[p]))].value for p in env.unwrapped.players]
     else:
+
         def actions(env):
             return [int(a) for a in rng.integers(0, env.action_space[0].n, size=len(env.action_space))]
 
@@ -131,35 +139,53 @@ def main() -> None:
             fn()
         load = common.load_average()
         times = common.round_robin(runs, args.repeats)
-        entry = {label: {"steps_per_s": round(per_repeat[label] / common.median(ts), 1),
-                         "median_s": round(common.median(ts), 4), "times_s": [round(t, 4) for t in ts],
-                         "env_steps_per_repeat": per_repeat[label], "first_call_s": first[label]}
-                 for label, ts in times.items()}
+        entry = {
+            label: {
+                "steps_per_s": round(per_repeat[label] / common.median(ts), 1),
+                "median_s": round(common.median(ts), 4),
+                "times_s": [round(t, 4) for t in ts],
+                "env_steps_per_repeat": per_repeat[label],
+                "first_call_s": first[label],
+            }
+            for label, ts in times.items()
+        }
         ref = entry.get("reference_b1", {}).get("steps_per_s")
         results[name] = {
             "marlax": f"{world['marlax_id']} {world['options']}",
             "reference": f"{world['package']} {world['reference']} (Python step loop)",
             "load_average": load,
             "contenders": entry,
-            "ratios_to_reference_b1": {label: common.ratio(v["steps_per_s"], ref)
-                                       for label, v in entry.items() if label.startswith("marlax")},
+            "ratios_to_reference_b1": {
+                label: common.ratio(v["steps_per_s"], ref)
+                for label, v in entry.items()
+                if label.startswith("marlax")
+            },
         }
-        print(f"{name}: " + ", ".join(f"{k} {v['steps_per_s']:,.0f}/s" for k, v in entry.items()),
-              file=sys.stderr)
+        print(
+            f"{name}: " + ", ".join(f"{k} {v['steps_per_s']:,.0f}/s" for k, v in entry.items()),
+            file=sys.stderr,
+        )
     result = {
         "benchmark": "grid_throughput",
         "unit": "env steps per second (one step of a batch of B environments counts B)",
-        "settings": {"worlds": worlds, "batches": common.parse_ints(args.batches), "steps": args.steps,
-                     "python_steps": args.python_steps, "ref_max_batch": args.ref_max_batch,
-                     "repeats": args.repeats},
+        "settings": {
+            "worlds": worlds,
+            "batches": common.parse_ints(args.batches),
+            "steps": args.steps,
+            "python_steps": args.python_steps,
+            "ref_max_batch": args.ref_max_batch,
+            "repeats": args.repeats,
+        },
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
         "cpu_stolen_share": common.stolen_share(ticks_start),  # hypervisor share over the run
         "results": results,
-        "notes": {"actions": "uniform over each agent's valid actions (marlax: action_mask; lbforaging: "
-                             "its _valid_actions; rware: every action is valid)",
-                  "first_call_s": "the untimed first repeat, which includes compilation for marlax"},
+        "notes": {
+            "actions": "uniform over each agent's valid actions (marlax: action_mask; lbforaging: "
+            "its _valid_actions; rware: every action is valid)",
+            "first_call_s": "the untimed first repeat, which includes compilation for marlax",
+        },
     }
     common.emit(result, args.json_out)
 

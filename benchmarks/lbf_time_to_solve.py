@@ -49,17 +49,33 @@ def main() -> None:
     process_start = time.perf_counter()
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--preset", default=PRESET, help="marlax preset")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="config override (repeatable), e.g. --set algo.lr=1e-3")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override (repeatable), e.g. --set algo.lr=1e-3",
+    )
     parser.add_argument("--seeds", type=int, default=3, help="seeds trained together (vmapped)")
     parser.add_argument("--threshold", type=float, default=0.9, help="mean eval return over seeds to reach")
     parser.add_argument("--eval-episodes", type=int, default=32, help="episodes per seed per evaluation")
-    parser.add_argument("--mode", default="greedy", choices=("greedy", "sample"),
-                        help="how the policy acts in the evaluations that stop the clock")
-    parser.add_argument("--watch-other-mode", action="store_true",
-                        help="also evaluate the other mode after every chunk (its time is off the clock)")
-    parser.add_argument("--chunk-updates", type=int, default=10,
-                        help="updates between evaluations (0: the config's train.chunk_updates)")
+    parser.add_argument(
+        "--mode",
+        default="greedy",
+        choices=("greedy", "sample"),
+        help="how the policy acts in the evaluations that stop the clock",
+    )
+    parser.add_argument(
+        "--watch-other-mode",
+        action="store_true",
+        help="also evaluate the other mode after every chunk (its time is off the clock)",
+    )
+    parser.add_argument(
+        "--chunk-updates",
+        type=int,
+        default=10,
+        help="updates between evaluations (0: the config's train.chunk_updates)",
+    )
     parser.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this many seconds")
     parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard seeds over")
     parser.add_argument("--compile-cache", default=None, help="persistent compilation cache folder")
@@ -122,12 +138,17 @@ def main() -> None:
         per_seed = np.asarray(eval_fn(state.params, eval_keys)["return"])[: args.seeds].mean(axis=1)  # [S]
         eval_s += time.perf_counter() - start
         now = time.perf_counter() - imported - excluded_s
-        point = {"env_steps_per_seed": done * config.algo.batch_steps, "wall_s": round(now, 3),
-                 "eval_return_mean": round(float(per_seed.mean()), 4),
-                 "eval_return_per_seed": [round(float(x), 4) for x in per_seed],
-                 "train_return_mean": round(float(np.nanmean(train_return)), 4)}
-        line = (f"{point['env_steps_per_seed']:>9} steps/seed {now:6.1f}s  {args.mode} {per_seed.mean():.3f} "
-                f"{np.round(per_seed, 3).tolist()}  train {point['train_return_mean']:.3f}")
+        point = {
+            "env_steps_per_seed": done * config.algo.batch_steps,
+            "wall_s": round(now, 3),
+            "eval_return_mean": round(float(per_seed.mean()), 4),
+            "eval_return_per_seed": [round(float(x), 4) for x in per_seed],
+            "train_return_mean": round(float(np.nanmean(train_return)), 4),
+        }
+        line = (
+            f"{point['env_steps_per_seed']:>9} steps/seed {now:6.1f}s  {args.mode} {per_seed.mean():.3f} "
+            f"{np.round(per_seed, 3).tolist()}  train {point['train_return_mean']:.3f}"
+        )
         if args.watch_other_mode:
             start = time.perf_counter()
             side = np.asarray(other_fn(state.params, eval_keys)["return"])[: args.seeds]
@@ -146,15 +167,26 @@ def main() -> None:
     result = {
         "benchmark": "lbf_time_to_solve",
         "task": "lbf-v0 as Foraging-8x8-2p-3f-v3: evaluation return (sum over agents) mean over seeds >= "
-                "threshold",
-        "settings": {"preset": preset, "overrides": args.set, "seeds": args.seeds,
-                     "threshold": args.threshold, "mode": args.mode,
-                     "eval_episodes": args.eval_episodes, "chunk_updates": chunk, "devices": args.devices,
-                     "seed_slots": compiled.slots,
-                     "compile_cache": args.compile_cache,
-                     "config": {"env": config.env.options, "algo": cfg.to_dict(config.algo),
-                                "network": cfg.to_dict(config.network),
-                                "sharing": config.sharing.scheme, "total_steps": config.train.total_steps}},
+        "threshold",
+        "settings": {
+            "preset": preset,
+            "overrides": args.set,
+            "seeds": args.seeds,
+            "threshold": args.threshold,
+            "mode": args.mode,
+            "eval_episodes": args.eval_episodes,
+            "chunk_updates": chunk,
+            "devices": args.devices,
+            "seed_slots": compiled.slots,
+            "compile_cache": args.compile_cache,
+            "config": {
+                "env": config.env.options,
+                "algo": cfg.to_dict(config.algo),
+                "network": cfg.to_dict(config.network),
+                "sharing": config.sharing.scheme,
+                "total_steps": config.train.total_steps,
+            },
+        },
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
@@ -162,7 +194,8 @@ def main() -> None:
         "solved": solved_at is not None,
         "wall_s_to_threshold": solved_at["wall_s"] if solved_at else None,
         "wall_s_including_imports": round(solved_at["wall_s"] + (imported - process_start), 3)
-        if solved_at else None,
+        if solved_at
+        else None,
         "env_steps_per_seed_used": last["env_steps_per_seed"] if last else 0,
         "eval_mode": args.mode,
         "final_eval_return_per_seed": last["eval_return_per_seed"] if last else None,

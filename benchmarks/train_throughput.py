@@ -79,7 +79,7 @@ def measure(args, seeds: int) -> dict:
     state, returns, train_s = train_loop(fn, state, lengths)
     stolen = common.stolen_share(ticks)
     env_steps = config.num_updates * config.algo.batch_steps * seeds
-    last = returns[:seeds, -args.last_updates:]
+    last = returns[:seeds, -args.last_updates :]
     per_seed = [float(np.nanmean(r)) if np.isfinite(r).any() else math.nan for r in last]
 
     start = time.perf_counter()
@@ -119,11 +119,14 @@ def measure(args, seeds: int) -> dict:
         with common.BusyLoad(args.load_procs, limit_s=3 * train_s + 60):
             loaded_avg = common.load_average()
             _, _, loaded_s = train_loop(fn, state, lengths)
-        entry["under_load"] = {"busy_processes": args.load_procs, "train_s": round(loaded_s, 3),
-                               "env_steps_per_s": round(env_steps / loaded_s, 1),
-                               "slowdown": common.ratio(loaded_s, train_s),
-                               "load_average_at_start": loaded_avg,
-                               "load_average_at_end": common.load_average()}
+        entry["under_load"] = {
+            "busy_processes": args.load_procs,
+            "train_s": round(loaded_s, 3),
+            "env_steps_per_s": round(env_steps / loaded_s, 1),
+            "slowdown": common.ratio(loaded_s, train_s),
+            "load_average_at_start": loaded_avg,
+            "load_average_at_end": common.load_average(),
+        }
     return entry
 
 
@@ -133,8 +136,13 @@ def main() -> None:
     parser.add_argument("--total-steps", type=int, default=1_000_000, help="env steps per seed")
     parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard seeds over")
     parser.add_argument("--preset", default="ippo_spread", help="marlax preset")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="extra config override (repeatable), e.g. --set algo.lr=3e-4")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra config override (repeatable), e.g. --set algo.lr=3e-4",
+    )
     parser.add_argument("--last-updates", type=int, default=10, help="updates averaged for the final return")
     parser.add_argument("--eval-episodes", type=int, default=64, help="evaluation episodes per seed")
     parser.add_argument("--load", action="store_true", help="also train under background CPU load")
@@ -150,36 +158,48 @@ def main() -> None:
     for seeds in common.parse_ints(args.seeds):
         entry = measure(args, seeds)
         results.append(entry)
-        print(f"{seeds} seeds: compile {entry['compile_s']:.1f}s, train {entry['train_s']:.1f}s, "
-              f"{entry['env_steps_per_s']:,.0f} steps/s, return {entry['final_train_return_mean']:.2f}, "
-              f"eval {entry['eval_return_mean']:.2f} (random {entry['random_return_mean']:.2f})",
-              file=sys.stderr)
+        print(
+            f"{seeds} seeds: compile {entry['compile_s']:.1f}s, train {entry['train_s']:.1f}s, "
+            f"{entry['env_steps_per_s']:,.0f} steps/s, return {entry['final_train_return_mean']:.2f}, "
+            f"eval {entry['eval_return_mean']:.2f} (random {entry['random_return_mean']:.2f})",
+            file=sys.stderr,
+        )
     base = next((e for e in results if e["seeds"] == 1), None)
     ratios = {}
     if base is not None:
         for e in results:
             if e["seeds"] != 1:
                 ratios[f"train_time_{e['seeds']}_seeds/1_seed"] = common.ratio(e["train_s"], base["train_s"])
-                ratios[f"throughput_{e['seeds']}_seeds/1_seed"] = common.ratio(e["env_steps_per_s"],
-                                                                             base["env_steps_per_s"])
+                ratios[f"throughput_{e['seeds']}_seeds/1_seed"] = common.ratio(
+                    e["env_steps_per_s"], base["env_steps_per_s"]
+                )
     result = {
         "benchmark": "train_throughput",
         "task": "IPPO, full parameter sharing, simple_spread 3 agents (JaxMARL baseline settings)",
-        "settings": {"seeds": common.parse_ints(args.seeds), "total_steps": args.total_steps,
-                     "devices": args.devices, "preset": args.preset, "overrides": args.set,
-                     "last_updates": args.last_updates, "eval_episodes": args.eval_episodes,
-                     "load": args.load, "load_procs": args.load_procs if args.load else 0},
+        "settings": {
+            "seeds": common.parse_ints(args.seeds),
+            "total_steps": args.total_steps,
+            "devices": args.devices,
+            "preset": args.preset,
+            "overrides": args.set,
+            "last_updates": args.last_updates,
+            "eval_episodes": args.eval_episodes,
+            "load": args.load,
+            "load_procs": args.load_procs if args.load else 0,
+        },
         "machine": common.machine(),
         "load_average_start": load_start,
         "load_average_end": common.load_average(),
         "results": results,
         "ratios": ratios,
-        "notes": {"seed_slots": "seed slots the runner trains (padding slots are discarded); devices_used: "
-                                "the devices its placement spans",
-                  "env_steps_per_s": "the requested seeds together, after compilation, host loop included; "
-                                     "env_steps_per_s_all_slots counts the padding slots too",
-                  "cpu_stolen_share": "share of the machine's CPU time the hypervisor gave to other guests "
-                                      "while training (from /proc/stat); high values mean a slowed run"},
+        "notes": {
+            "seed_slots": "seed slots the runner trains (padding slots are discarded); devices_used: "
+            "the devices its placement spans",
+            "env_steps_per_s": "the requested seeds together, after compilation, host loop included; "
+            "env_steps_per_s_all_slots counts the padding slots too",
+            "cpu_stolen_share": "share of the machine's CPU time the hypervisor gave to other guests "
+            "while training (from /proc/stat); high values mean a slowed run",
+        },
     }
     common.emit(result, args.json_out)
 

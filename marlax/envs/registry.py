@@ -6,24 +6,55 @@ world's module the first time it is built.
 
 from marlax.envs.core import register
 
-register("simple_spread-v3", "marlax.envs.particle.simple_spread:SimpleSpread",
-         "MPE cooperative navigation: N agents cover N landmarks (mpe2 simple_spread_v3)")
-register("simple_tag-v3", "marlax.envs.particle.simple_tag:SimpleTag",
-         "MPE predator-prey: adversaries chase good agents among obstacles (mpe2 simple_tag_v3)")
-register("bps-v0", "marlax.envs.particle.blind_spread:BlindSpread",
-         "SePS blind particle spread: colour groups each seek their own landmark, blind to colour")
-register("bps_h-v0", "marlax.envs.particle.blind_spread:BlindSpread",
-         "BPS-h: blind particle spread with a per-colour observation permutation", permute_obs=True)
-register("coverage-v0", "marlax.envs.grid.coverage:AreaCoverage",
-         "Area coverage / cooperative cleaning: robots with forward view cones cover every free tile")
-register("base_goal-v0", "marlax.envs.grid.base_goal:BaseGoal",
-         "Two robots move from bases to goals on a 30x30 grid without colliding (MAAC robots paper)")
-register("base_goal_continuous-v0", "marlax.envs.grid.base_goal:BaseGoalContinuous",
-         "Two robots, bases and landmarks in a 400x400 px arena; outbound or return task (MAAC robots paper)")
-register("rware-v0", "marlax.envs.grid.rware:Warehouse",
-         "Robot warehouse: robots fetch requested shelves to the goals (rware 2.0.0 rules and observations)")
-register("crware-v0", "marlax.envs.grid.rware:Warehouse",
-         "SePS coloured robot warehouse: colour groups with own shelves, observation and action spaces",
-         num_colours=2)
-register("lbf-v0", "marlax.envs.grid.lbf:LevelBasedForaging",
-         "Level-based foraging: agents with levels load food together (lbforaging 2.0.0 rules)")
+register(
+    "simple_spread-v3",
+    "marlax.envs.particle.simple_spread:SimpleSpread",
+    "MPE cooperative navigation: N agents cover N landmarks (mpe2 simple_spread_v3)",
+)
+register(
+    "simple_tag-v3",
+    "marlax.envs.particle.simple_tag:SimpleTag",
+    "MPE predator-prey: adversaries chase good agents among obstacles (mpe2 simple_tag_v3)",
+)
+register(
+    "bps-v0",
+    "marlax.envs.particle.blind_spread:BlindSpread",
+    "SePS blind particle spread: colour groups each seek their own landmark, blind to colour",
+)
+register(
+    "bps_h-v0",
+    "marlax.envs.particle.blind_spread:BlindSpread",
+    "BPS-h: blind particle spread with a per-colour observation permutation",
+    permute_obs=True,
+)
+register(
+    "coverage-v0",
+    "marlax.envs.grid.coverage:AreaCoverage",
+    "Area coverage / cooperative cleaning: robots with forward view cones cover every free tile",
+)
+register(
+    "base_goal-v0",
+    "marlax.envs.grid.base_goal:BaseGoal",
+    "Two robots move from bases to goals on a 30x30 grid without colliding (MAAC robots paper)",
+)
+register(
+    "base_goal_continuous-v0",
+    "marlax.envs.grid.base_goal:BaseGoalContinuous",
+    "Two robots, bases and landmarks in a 400x400 px arena; outbound or return task (MAAC robots paper)",
+)
+register(
+    "rware-v0",
+    "marlax.envs.grid.rware:Warehouse",
+    "Robot warehouse: robots fetch requested shelves to the goals (rware 2.0.0 rules and observations)",
+)
+register(
+    "crware-v0",
+    "marlax.envs.grid.rware:Warehouse",
+    "SePS coloured robot warehouse: colour groups with own shelves, observation and action spaces",
+    num_colours=2,
+)
+register(
+    "lbf-v0",
+    "marlax.envs.grid.lbf:LevelBasedForaging",
+    "Level-based foraging: agents with levels load food together (lbforaging 2.0.0 rules)",
+)

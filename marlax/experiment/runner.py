@@ -180,8 +180,15 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     mesh = jax.sharding.Mesh(np.array(jax.devices()[:shards]), ("env",))
     split = P(None, "env")  # [S, E, ...]: the environment axis is split
     spec = algos.RunnerState(
-        params=P(), opt_state=P(), env_state=split, obs=split, value_norm=P(), key=P(), update=P(),
-        carry=split, first=split,
+        params=P(),
+        opt_state=P(),
+        env_state=split,
+        obs=split,
+        value_norm=P(),
+        key=P(),
+        update=P(),
+        carry=split,
+        first=split,
     )
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(

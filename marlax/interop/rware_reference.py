@@ -68,8 +68,9 @@ def rware_state(env: Any) -> tuple[Warehouse, WarehouseState]:
         "step": np.asarray(ref._cur_steps, np.int32),
         "agent_pos": np.asarray([[a.x, a.y] for a in agents], np.int32),
         "agent_dir": np.asarray([a.dir.value for a in agents], np.int32),
-        "carrying": np.asarray([a.carrying_shelf.id - 1 if a.carrying_shelf else -1 for a in agents],
-                               np.int32),
+        "carrying": np.asarray(
+            [a.carrying_shelf.id - 1 if a.carrying_shelf else -1 for a in agents], np.int32
+        ),
         "has_delivered": np.asarray([bool(a.has_delivered) for a in agents], np.bool_),
         "shelf_pos": np.asarray([[s.x, s.y] for s in shelves], np.int32),
         "shelf_colour": np.zeros((len(shelves),), np.int32),

@@ -93,7 +93,7 @@ class Actor(nn.Module):
         return self.gru_input(h) if self.gru else h
 
     def recur(self, carry: jax.Array, encoded: jax.Array, reset: jax.Array) -> jax.Array:
-        """One GRU step: ``carry [..., H]``, ``encode``'s ``[..., 3H]``, ``reset [..., 1]`` -> ``[..., H]``."""
+        """GRU step: ``carry [..., H]``, ``encode``'s ``[..., 3H]``, ``reset [..., 1]`` -> ``[..., H]``."""
         if not self.gru:
             return carry
         carry = carry * (1.0 - reset)

@@ -60,8 +60,17 @@ def rollout(env):
 
 
 def test_conformance_arena():
-    check_env(marlax.make("base_goal_continuous-v0", max_steps=20, num_headings=8, start_noise=3.0,
-                          move_noise=1.0, observation="critic", task="return"))
+    check_env(
+        marlax.make(
+            "base_goal_continuous-v0",
+            max_steps=20,
+            num_headings=8,
+            start_noise=3.0,
+            move_noise=1.0,
+            observation="critic",
+            task="return",
+        )
+    )
 
 
 def test_spec():
@@ -132,8 +141,9 @@ def test_grid_goal_radius():
     _, _, reward, terminated, *_ = move(grid(), at(grid(), [[14, 11], [21, 11]]), [UP, UP])
     assert not bool(terminated) and float(reward[0]) == -1
     exact = bg.BaseGoal(goal_radius=1.0)
-    _, _, _, terminated, *_ = jax.jit(exact.step)(jax.random.PRNGKey(0), at(exact, [[14, 13], [20, 14]]),
-                                                  jnp.array([UP, RIGHT]))
+    _, _, _, terminated, *_ = jax.jit(exact.step)(
+        jax.random.PRNGKey(0), at(exact, [[14, 13], [20, 14]]), jnp.array([UP, RIGHT])
+    )
     assert bool(terminated)
 
 
@@ -182,8 +192,9 @@ def test_arena_success_and_collisions():
     _, new, reward, terminated, _, info = move(env, at(env, [[150, 150], [160, 150]]), [RIGHT, LEFT])
     assert bool(terminated) and bool(info["collision"]) and float(reward[1]) == -1000
     endpoint = bg.BaseGoalContinuous(swept_collision=False)
-    out = jax.jit(endpoint.step)(jax.random.PRNGKey(0), at(endpoint, [[150, 150], [160, 150]]),
-                                 jnp.array([RIGHT, LEFT]))
+    out = jax.jit(endpoint.step)(
+        jax.random.PRNGKey(0), at(endpoint, [[150, 150], [160, 150]]), jnp.array([RIGHT, LEFT])
+    )
     assert not bool(out[3])
     # Ending exactly 10 px apart is not a collision.
     _, _, _, terminated, *_ = move(env, at(env, [[150, 150], [150, 180]]), [UP, DOWN])

@@ -67,8 +67,17 @@ EMPTY = np.zeros((H, W), bool)
 
 
 def test_conformance():
-    check_env(marlax.make("coverage-v0", random_map=True, observation="egocentric", shared_map=True,
-                          height=4, width=6, max_steps=8))
+    check_env(
+        marlax.make(
+            "coverage-v0",
+            random_map=True,
+            observation="egocentric",
+            shared_map=True,
+            height=4,
+            width=6,
+            max_steps=8,
+        )
+    )
 
 
 def test_spec_and_observation_sizes():
@@ -315,8 +324,10 @@ def test_rotating_the_world_rotates_nothing_egocentric(seed, actions):
         # Clockwise quarter turn of the square grid: (r, c) -> (c, H - 1 - r), headings + 1.
         r, c = s.pos[:, 0], s.pos[:, 1]
         return s.replace(
-            walls=jnp.rot90(s.walls, -1), covered=jnp.rot90(s.covered, -1),
-            memory=jnp.rot90(s.memory, -1, axes=(1, 2)), pos=jnp.stack([c, H - 1 - r], -1),
+            walls=jnp.rot90(s.walls, -1),
+            covered=jnp.rot90(s.covered, -1),
+            memory=jnp.rot90(s.memory, -1, axes=(1, 2)),
+            pos=jnp.stack([c, H - 1 - r], -1),
             heading=(s.heading + 1) % 4,
         )
 

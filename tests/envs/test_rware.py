@@ -40,11 +40,30 @@ UP, DOWN, LEFTD, RIGHTD = Direction.UP, Direction.DOWN, Direction.LEFT, Directio
 ACTION_P = [0.1, 0.5, 0.1, 0.1, 0.2]  # NOOP, FORWARD, LEFT, RIGHT, TOGGLE: many moves, many conflicts
 
 
-def reference(rows, cols, n, *, height=8, sensor_range=1, queue=None, reward=RewardType.INDIVIDUAL,
-              max_steps=500, inactivity=None):
-    return RefWarehouse(shelf_columns=cols, column_height=height, shelf_rows=rows, n_agents=n, msg_bits=0,
-                        sensor_range=sensor_range, request_queue_size=queue or n,
-                        max_inactivity_steps=inactivity, max_steps=max_steps, reward_type=reward)
+def reference(
+    rows,
+    cols,
+    n,
+    *,
+    height=8,
+    sensor_range=1,
+    queue=None,
+    reward=RewardType.INDIVIDUAL,
+    max_steps=500,
+    inactivity=None,
+):
+    return RefWarehouse(
+        shelf_columns=cols,
+        column_height=height,
+        shelf_rows=rows,
+        n_agents=n,
+        msg_bits=0,
+        sensor_range=sensor_range,
+        request_queue_size=queue or n,
+        max_inactivity_steps=inactivity,
+        max_steps=max_steps,
+        reward_type=reward,
+    )
 
 
 def scramble(ref, rng):
@@ -104,8 +123,11 @@ def assert_parity(before, after, ref_after, reward, done, ref_reward, ref_done):
     differ: each side draws them from its own generator); every other field,
     the rewards and the episode ends must be equal.
     """
-    np.testing.assert_array_equal(after.requests != before.requests, ref_after.requests != before.requests,
-                                  err_msg="different queue slots replaced")
+    np.testing.assert_array_equal(
+        after.requests != before.requests,
+        ref_after.requests != before.requests,
+        err_msg="different queue slots replaced",
+    )
     for field in STATE_FIELDS:
         np.testing.assert_array_equal(getattr(after, field), getattr(ref_after, field), err_msg=field)
     np.testing.assert_array_equal(reward, ref_reward)
@@ -124,6 +146,7 @@ def second_goal_draw(world, before, after):
     Whether the second goal then delivers too depends on the first goal's new
     request (it may be that very shelf), drawn by each side's own generator.
     """
+
     def shelf_on(goal):
         return np.max(np.where(np.all(after.agent_pos == goal, -1), after.carrying, -1), -1)
 
@@ -135,10 +158,12 @@ def second_goal_draw(world, before, after):
 
 PARITY_CONFIGS = {
     "tiny-4ag": dict(rows=1, cols=3, n=4),
-    "medium-10ag-global-s2-hard": dict(rows=2, cols=5, n=10, sensor_range=2, queue=5,
-                                       reward=RewardType.GLOBAL),
-    "custom-6ag-twostage": dict(rows=2, cols=3, n=6, height=3, reward=RewardType.TWO_STAGE, inactivity=20,
-                                max_steps=60),
+    "medium-10ag-global-s2-hard": dict(
+        rows=2, cols=5, n=10, sensor_range=2, queue=5, reward=RewardType.GLOBAL
+    ),
+    "custom-6ag-twostage": dict(
+        rows=2, cols=3, n=6, height=3, reward=RewardType.TWO_STAGE, inactivity=20, max_steps=60
+    ),
 }
 PARITY_SAMPLES = 250
 
@@ -162,12 +187,20 @@ def test_parity_from_random_states(name):
     keys = jax.random.split(jax.random.PRNGKey(0), PARITY_SAMPLES)
     step = jax.jit(jax.vmap(partial(step_and_sync, world)))
     (obs, after, reward, terminated, truncated, info), synced_obs = to_numpy(
-        step(keys, before, np.stack(actions).astype(np.int32), ref_after.requests))
+        step(keys, before, np.stack(actions).astype(np.int32), ref_after.requests)
+    )
     assert not terminated.any()
     keep = (info["ties"] == 0) & ~second_goal_draw(world, before, after)
     pick = lambda tree: jax.tree_util.tree_map(lambda x: x[keep], tree)  # noqa: E731
-    assert_parity(pick(before), pick(after), pick(ref_after), reward[keep], truncated[keep], ref_reward[keep],
-                  ref_done[keep])
+    assert_parity(
+        pick(before),
+        pick(after),
+        pick(ref_after),
+        reward[keep],
+        truncated[keep],
+        ref_reward[keep],
+        ref_done[keep],
+    )
     np.testing.assert_array_equal(synced_obs[keep], ref_obs[keep])
     delivered = info["deliveries"] == 0
     np.testing.assert_array_equal(obs[keep & delivered], ref_obs[keep & delivered])
@@ -192,7 +225,8 @@ def test_parity_rollouts(tiny6):
             ref_obs, ref_reward, ref_done = ref_step(ref, act)
             ref_after = to_numpy(rware_state(ref)[1])
             (obs, after, reward, terminated, truncated, info), synced_obs = to_numpy(
-                step(jax.random.PRNGKey(1000 * episode + t), state, act.astype(np.int32), ref_after.requests))
+                step(jax.random.PRNGKey(1000 * episode + t), state, act.astype(np.int32), ref_after.requests)
+            )
             steps += 1
             delivered += int(info["deliveries"])
             if info["ties"] or second_goal_draw(world, to_numpy(state), after):
@@ -219,7 +253,7 @@ def place(agents, requested=()):
     """Reference env in a constructed state: ``agents`` are ``(x, y, direction, carrying)``."""
     ref = reference(1, 3, 6, queue=6)
     ref.reset(seed=0)
-    agents = list(agents) + [(x, y, UP, False) for x, y in PARK[len(agents):]]
+    agents = list(agents) + [(x, y, UP, False) for x, y in PARK[len(agents) :]]
     home = {(s.x, s.y): s for s in ref.shelfs}
     spare = iter([s for s in ref.shelfs if (s.x, s.y) not in {(a[0], a[1]) for a in agents}])
     for agent, (x, y, d, carrying) in zip(ref.agents, agents, strict=True):
@@ -248,7 +282,8 @@ def run_case(tiny6, ref, actions):
     ref_obs, ref_reward, ref_done = ref_step(ref, actions)
     ref_after = to_numpy(rware_state(ref)[1])
     (_, after, reward, terminated, truncated, info), synced_obs = to_numpy(
-        step(jax.random.PRNGKey(0), before, jnp.asarray(actions, jnp.int32), ref_after.requests))
+        step(jax.random.PRNGKey(0), before, jnp.asarray(actions, jnp.int32), ref_after.requests)
+    )
     if not info["ties"] and not second_goal_draw(tiny6[0], to_numpy(before), after):
         done = terminated | truncated
         assert_parity(to_numpy(before), after, ref_after, reward, done, ref_reward, ref_done)
@@ -285,8 +320,15 @@ def test_chain_behind_standing_agent_stays(tiny6, front):
 
 
 def test_rotation_cycle_moves(tiny6):
-    ref = place([(0, 0, RIGHTD, False), (1, 0, DOWN, False), (1, 1, LEFTD, False), (0, 1, UP, False),
-                 (2, 0, LEFTD, False)])
+    ref = place(
+        [
+            (0, 0, RIGHTD, False),
+            (1, 0, DOWN, False),
+            (1, 1, LEFTD, False),
+            (0, 1, UP, False),
+            (2, 0, LEFTD, False),
+        ]
+    )
     pos, _, _ = run_case(tiny6, ref, [FORWARD] * 5)
     assert pos[:5] == [(1, 0), (1, 1), (0, 1), (0, 0), (2, 0)]  # the agent aiming into the cycle stays
 
@@ -377,10 +419,13 @@ def test_properties(seed):
     moved = np.any(after.shelf_pos != before.shelf_pos, -1)
     shelf_ids = np.arange(PROP_WORLD.num_shelves)
     is_carried = np.any(after.carrying[..., None] == shelf_ids, axis=-2) & np.any(
-        before.carrying[..., None] == shelf_ids, axis=-2)
+        before.carrying[..., None] == shelf_ids, axis=-2
+    )
     assert np.all(~moved | is_carried)
-    assert np.all(~PROP_WORLD.highway[after.shelf_pos[..., 1], after.shelf_pos[..., 0]] |
-                  np.any(after.carrying[..., None] == shelf_ids, axis=-2))
+    assert np.all(
+        ~PROP_WORLD.highway[after.shelf_pos[..., 1], after.shelf_pos[..., 0]]
+        | np.any(after.carrying[..., None] == shelf_ids, axis=-2)
+    )
     # Rewards only for deliveries: one per delivery, to the agent on the goal. A queue slot can be served
     # twice in one step (the first goal's new request is the shelf on the second goal), so replaced slots
     # can be fewer than deliveries, never more.
@@ -406,10 +451,19 @@ def make_state(env, pos, dirs, carrying=None, requests=None, shelf_colour=None):
     shelf_pos[carrying[carrying >= 0]] = np.asarray(pos)[carrying >= 0]
     requests = np.arange(env.request_queue_size) if requests is None else requests
     shelf_colour = np.arange(env.num_shelves) % env.num_colours if shelf_colour is None else shelf_colour
-    fields = dict(step=0, agent_pos=pos, agent_dir=dirs, carrying=carrying, shelf_pos=shelf_pos,
-                  shelf_colour=shelf_colour, requests=requests, inactive_steps=0)
-    return WarehouseState(has_delivered=jnp.zeros((n,), jnp.bool_),
-                          **{k: jnp.asarray(v, jnp.int32) for k, v in fields.items()})
+    fields = dict(
+        step=0,
+        agent_pos=pos,
+        agent_dir=dirs,
+        carrying=carrying,
+        shelf_pos=shelf_pos,
+        shelf_colour=shelf_colour,
+        requests=requests,
+        inactive_steps=0,
+    )
+    return WarehouseState(
+        has_delivered=jnp.zeros((n,), jnp.bool_), **{k: jnp.asarray(v, jnp.int32) for k, v in fields.items()}
+    )
 
 
 CRWARE4 = dict(num_agents=4, num_colours=2)  # the configuration the conformance check also compiles
@@ -481,8 +535,9 @@ def test_one_colour_is_plain_rware():
     crware_env = marlax.make("crware-v0", num_agents=3, num_colours=1)
     assert crware_env.spec == rware_env.spec
     state = make_state(rware_env, [(0, 0), (1, 1), (5, 10)], [0, 1, 2], carrying=[-1, -1, 3])
-    np.testing.assert_array_equal(np.asarray(jax.jit(crware_env.observe)(state)),
-                                  np.asarray(jax.jit(rware_env.observe)(state)))
+    np.testing.assert_array_equal(
+        np.asarray(jax.jit(crware_env.observe)(state)), np.asarray(jax.jit(rware_env.observe)(state))
+    )
 
 
 # Layouts, registry, presets, rendering.
@@ -495,9 +550,15 @@ def test_layout_sizes_match_reference():
         np.testing.assert_array_equal(env.goals, np.asarray(ref.goals))
 
 
-BAD_OPTIONS = [dict(layout="huge"), dict(num_colours=5, num_agents=8), dict(num_colours=3),
-               dict(request_queue_size=32), dict(reward_type="shared"), dict(shelf_columns=4),
-               dict(sensor_range=-1)]
+BAD_OPTIONS = [
+    dict(layout="huge"),
+    dict(num_colours=5, num_agents=8),
+    dict(num_colours=3),
+    dict(request_queue_size=32),
+    dict(reward_type="shared"),
+    dict(shelf_columns=4),
+    dict(sensor_range=-1),
+]
 
 
 @pytest.mark.parametrize("options", BAD_OPTIONS)

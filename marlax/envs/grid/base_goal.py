@@ -262,10 +262,23 @@ class BaseGoal(_BaseGoalCore):
         if size < 2:
             raise MarlaxError(f"base_goal: size must be at least 2, got {size}")
         self._setup(
-            "base_goal-v0", float(size), 0.0, float(size - 1), bases, goals, task, HEADINGS[:4],
-            collision_radius=1.0, success_radius=goal_radius, collision_reward=collision_reward,
-            success_reward=success_reward, step_reward=step_reward, observation=observation,
-            normalize=normalize, self_first=self_first, max_steps=max_steps,
+            "base_goal-v0",
+            float(size),
+            0.0,
+            float(size - 1),
+            bases,
+            goals,
+            task,
+            HEADINGS[:4],
+            collision_radius=1.0,
+            success_radius=goal_radius,
+            collision_reward=collision_reward,
+            success_reward=success_reward,
+            step_reward=step_reward,
+            observation=observation,
+            normalize=normalize,
+            self_first=self_first,
+            max_steps=max_steps,
         )
 
 
@@ -325,9 +338,24 @@ class BaseGoalContinuous(_BaseGoalCore):
             raise MarlaxError(f"base_goal_continuous: speeds must be positive numbers, got {speeds!r}")
         moves = np.concatenate([s * HEADINGS[:num_headings] for s in speeds])
         self._setup(
-            "base_goal_continuous-v0", float(size), 0.0, float(size), bases, landmarks, task, moves,
-            collision_radius=collision_radius, success_radius=success_radius,
-            collision_reward=collision_reward, success_reward=success_reward, step_reward=step_reward,
-            observation=observation, normalize=normalize, self_first=self_first, max_steps=max_steps,
-            start_noise=start_noise, move_noise=move_noise, swept=swept_collision,
+            "base_goal_continuous-v0",
+            float(size),
+            0.0,
+            float(size),
+            bases,
+            landmarks,
+            task,
+            moves,
+            collision_radius=collision_radius,
+            success_radius=success_radius,
+            collision_reward=collision_reward,
+            success_reward=success_reward,
+            step_reward=step_reward,
+            observation=observation,
+            normalize=normalize,
+            self_first=self_first,
+            max_steps=max_steps,
+            start_noise=start_noise,
+            move_noise=move_noise,
+            swept=swept_collision,
         )

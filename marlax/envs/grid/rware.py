@@ -335,8 +335,12 @@ class Warehouse(MultiAgentEnv):
         self.rotate_actions = rotate_actions and num_colours > 1
 
         k = 2 * sensor_range + 1
-        self._window = np.stack(np.meshgrid(np.arange(-sensor_range, sensor_range + 1),
-                                            np.arange(-sensor_range, sensor_range + 1)), -1)
+        self._window = np.stack(
+            np.meshgrid(
+                np.arange(-sensor_range, sensor_range + 1), np.arange(-sensor_range, sensor_range + 1)
+            ),
+            -1,
+        )
         self._window = self._window.reshape(k * k, 2).astype(np.int32)  # row-major (x, y) offsets
         self._colour_features = num_colours if num_colours > 1 else 0
         obs_dim = 8 + k * k * (7 + self._colour_features)
@@ -561,9 +565,17 @@ class Warehouse(MultiAgentEnv):
         shelf_colour = np.asarray(state.shelf_colour)
         for s, (x, y) in enumerate(np.asarray(state.shelf_pos)):
             # Requested shelves are opaque with a gold rim; the others are pale.
-            ax.add_patch(Rectangle((x - 0.4, y - 0.4), 0.8, 0.8, facecolor=palette[shelf_colour[s]],
-                                   alpha=1.0 if requested[s] else 0.35, linewidth=2,
-                                   edgecolor="#e6a817" if requested[s] else "none"))
+            ax.add_patch(
+                Rectangle(
+                    (x - 0.4, y - 0.4),
+                    0.8,
+                    0.8,
+                    facecolor=palette[shelf_colour[s]],
+                    alpha=1.0 if requested[s] else 0.35,
+                    linewidth=2,
+                    edgecolor="#e6a817" if requested[s] else "none",
+                )
+            )
         carrying = np.asarray(state.carrying)
         agent_dir = np.asarray(state.agent_dir)
         for i, (x, y) in enumerate(np.asarray(state.agent_pos)):
