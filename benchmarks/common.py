@@ -36,13 +36,16 @@ PACKAGES = (
 
 
 def force_host_devices(count: int, marlax_flags: bool = False) -> None:
-    """Ask XLA for ``count`` CPU devices; must run before jax is imported.
+    """Ask XLA for ``count`` CPU devices (0: one per core, with ``marlax_flags``); must run before
+    jax is imported.
 
     ``marlax_flags``: the settings ``marlax train`` runs with (``marlax.hostflags``),
     for benchmarks that measure training as the command runs it.
     """
     if "jax" in sys.modules:
         raise RuntimeError("force_host_devices must run before jax is imported")
+    if count <= 0 and not marlax_flags:
+        raise ValueError("force_host_devices: count 0 (one per core) needs marlax_flags=True")
     flags = [
         f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_force_host_platform_device_count" not in f
     ]
@@ -50,9 +53,9 @@ def force_host_devices(count: int, marlax_flags: bool = False) -> None:
         flags.append(f"--xla_force_host_platform_device_count={count}")
     os.environ["XLA_FLAGS"] = " ".join(flags)
     if marlax_flags:
-        from marlax import hostflags
+        from marlax import hostflags  # imports jax, which reads XLA_FLAGS only when first used
 
-        hostflags.configure(count)
+        hostflags.configure(count if count > 0 else None)
 
 
 def cpu_model() -> str:

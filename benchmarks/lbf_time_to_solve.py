@@ -77,7 +77,9 @@ def main() -> None:
         help="updates between evaluations (0: the config's train.chunk_updates)",
     )
     parser.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this many seconds")
-    parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard seeds over")
+    parser.add_argument(
+        "--devices", type=int, default=0, help="XLA host devices for the seeds (0: one per core)"
+    )
     parser.add_argument("--compile-cache", default=None, help="persistent compilation cache folder")
     parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
@@ -176,7 +178,7 @@ def main() -> None:
             "mode": args.mode,
             "eval_episodes": args.eval_episodes,
             "chunk_updates": chunk,
-            "devices": args.devices,
+            "devices": len(jax.devices()),
             "seed_slots": compiled.slots,
             "compile_cache": args.compile_cache,
             "config": {

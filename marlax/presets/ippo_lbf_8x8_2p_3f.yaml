@@ -8,16 +8,20 @@ algo:
   num_envs: 64
   num_steps: 16
   lr: 3.0e-3
-  ent_coef: 0.02
+  ent_coef: 0.005
   # A short horizon makes waiting costly: with 0.99 greedy play stalled at 0.4-0.6 (agents blocking each
   # other repeat the same action forever); with 0.7 it reached 0.86 by 1M steps (sampled play: ~0.95 either way).
   gamma: 0.7
   update_epochs: 2
   num_minibatches: 2
 network:
-  # A shared GRU actor, as in EPyMARL's MAPPO: its memory lets greedy play break ties that repeat
-  # (greedy 0.90 at 400k steps per seed, against 0.86 at 1M for the feed-forward actor).
+  # A shared recurrent actor as EPyMARL's (one 64-wide layer, then a GRU of 64): its memory lets greedy
+  # play break ties that repeat (greedy 0.90 at 350-400k steps per seed, against 0.86 at 1M for the
+  # feed-forward actor). Each step learns from the recurrent state its rollout stored: as sample-efficient
+  # here as back-propagating through the 16-step rollouts, and the update costs 30% less.
+  actor_hidden: [64]
   actor_gru: 64
+  gru_bptt: false
 sharing:
   scheme: full
 train:
