@@ -37,6 +37,24 @@ from marlax.networks.policy import Policy, PolicyConfig
 from marlax.sharing.assignment import Assignment, resolve
 
 
+def random_permutation(key: jax.Array, n: int) -> jax.Array:
+    """A random permutation of ``0..n-1`` ``[n]`` int32 from one sort of 32-bit words.
+
+    Each word holds random bits above the index (``ceil(log2 n)`` low bits), so
+    sorting the words shuffles the indices. XLA:CPU sorts one unsigned integer
+    operand several times faster than the key-value sort of ``argsort`` (2048
+    elements: 0.10 ms against 0.85 ms); indices whose random bits tie keep their
+    order, which for ``n = 2048`` (21 random bits) concerns one pair per shuffle
+    on average.
+    """
+    index_bits = max(1, (n - 1).bit_length())
+    if index_bits > 24:
+        raise ValueError(f"random_permutation: n = {n} needs more than 24 index bits")
+    low = jnp.uint32((1 << index_bits) - 1)
+    words = (jax.random.bits(key, (n,), jnp.uint32) & ~low) | jnp.arange(n, dtype=jnp.uint32)
+    return (jnp.sort(words) & low).astype(jnp.int32)
+
+
 @struct.dataclass
 class ValueNorm:
     """Running mean and variance of value targets (exact, count-weighted)."""
@@ -250,16 +268,14 @@ class Trainer:
         params = runner.params
         space = self.env.spec.action_spaces[0]
 
-        def step(carry, _):
-            obs, env_state, actor_carry, first, key = carry
-            key, act_key, step_key = jax.random.split(key, 3)
+        def step(carry, inputs):
+            obs, env_state, actor_carry, first = carry
+            noise, step_key = inputs
             mask = self.vec.action_mask(env_state)
             cin = critic_input(obs, self.vec.global_state(env_state), self.centralised)
             start_carry = actor_carry
             out, log_std, actor_carry = self.policy.step(params["actor"], obs, actor_carry, first)
-            dist = self.policy.distribution(out, log_std, mask)
-            action = dist.sample(seed=act_key)
-            log_prob = dist.log_prob(action)
+            action, log_prob = self.policy.sample_with_noise(out, log_std, mask, noise)
             env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
             next_obs, env_state, reward, terminated, truncated, info = self.vec.step(
                 step_key, env_state, env_action
@@ -282,11 +298,15 @@ class Trainer:
                 start_carry,
             )
             next_first = jnp.logical_or(terminated, truncated)  # auto-reset: next_obs opens an episode
-            return (next_obs, env_state, actor_carry, next_first, key), transition
+            return (next_obs, env_state, actor_carry, next_first), transition
 
-        start = (runner.obs, runner.env_state, self._carry(runner), runner.first, key)
-        (obs, env_state, actor_carry, first, _), batch = jax.lax.scan(
-            step, start, None, length=self.config.algo.num_steps
+        # Every step's random numbers, drawn before the loop (see Policy.sampling_noise).
+        steps = self.config.algo.num_steps
+        noise_key, env_key = jax.random.split(key)
+        noise = self.policy.sampling_noise(noise_key, (steps, runner.obs.shape[0]))  # [T, E, N, A]
+        start = (runner.obs, runner.env_state, self._carry(runner), runner.first)
+        (obs, env_state, actor_carry, first), batch = jax.lax.scan(
+            step, start, (noise, jax.random.split(env_key, steps))
         )
         actor_carry = actor_carry if self.policy.recurrent else None
         # The critic does not act, so its values of the whole rollout come from one batched call
@@ -398,7 +418,7 @@ class Trainer:
         def epoch(carry, _):
             params, opt_state, key = carry
             key, perm_key = jax.random.split(key)
-            order = jnp.argsort(jax.random.uniform(perm_key, (num_units,)))
+            order = random_permutation(perm_key, num_units)
 
             def split(x):
                 return x[order].reshape(minibatches, num_units // minibatches, *x.shape[1:])

@@ -196,12 +196,12 @@ class VecEnv:
         done = jnp.logical_or(terminated, truncated)
         info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
 
-        reset_keys = jax.random.split(reset_key, self.num_envs)
-
+        # Split inside the branches, so that a step where nothing ends draws no reset keys.
         def reset_some():
             # The finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
             idx = jnp.nonzero(done, size=self.reset_slots, fill_value=self.num_envs)[0]
-            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, self.num_envs - 1)])
+            reset_keys = jax.random.split(reset_key, self.num_envs)[jnp.minimum(idx, self.num_envs - 1)]
+            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
 
             def put(old: jax.Array, new: jax.Array) -> jax.Array:
                 return old.at[idx].set(new, mode="drop")
@@ -209,7 +209,7 @@ class VecEnv:
             return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state)
 
         def reset_all():
-            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
+            new_obs, new_state = jax.vmap(self.env.reset)(jax.random.split(reset_key, self.num_envs))
             return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
 
         finished = jnp.sum(done)

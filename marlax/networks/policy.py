@@ -183,6 +183,27 @@ class Policy:
         chosen = jnp.take_along_axis(log_p, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
         return chosen, -jnp.sum(jnp.exp(log_p) * log_p, axis=-1)
 
+    def sampling_noise(self, key: jax.Array, batch_shape: tuple[int, ...]) -> jax.Array:
+        """Noise ``[*batch_shape, N, A]`` that :meth:`sample_with_noise` turns into actions: standard
+        Gumbel for a categorical head (Gumbel-max sampling), standard normal for a Gaussian one.
+
+        A rollout draws the noise of all its steps in one call, outside its loop: one large
+        random-number kernel instead of one small one (and its key splitting) per step.
+        """
+        shape = (*batch_shape, self.num_agents, self.config.action_dim)
+        return jax.random.normal(key, shape) if self.config.continuous else jax.random.gumbel(key, shape)
+
+    def sample_with_noise(
+        self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None, noise: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
+        """Actions ``[..., N]`` (or ``[..., N, A]``) drawn with :meth:`sampling_noise` ``[..., N, A]``,
+        and their log-probabilities ``[..., N]``; the same distribution as :meth:`distribution`."""
+        if self.config.continuous:
+            action = out + jnp.exp(log_std) * noise
+        else:
+            action = jnp.argmax(masked_logits(out, mask) + noise, axis=-1).astype(jnp.int32)
+        return action, self.log_prob_entropy(out, log_std, mask, action)[0]
+
     def act(
         self,
         actor_params: Params,

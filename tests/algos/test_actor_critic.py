@@ -101,3 +101,18 @@ def test_recurrent_learner_replays_the_behaviour_policy(bptt):
     _, metrics = jax.jit(tr.update)(state)
     assert abs(float(metrics["approx_kl"])) < 1e-6
     assert np.isfinite(float(metrics["policy_loss"]))
+
+
+def test_random_permutation_is_a_uniform_shuffle():
+    from marlax.algos.actor_critic import random_permutation
+
+    for n in (1, 5, 2048, 3000):
+        perm = np.asarray(random_permutation(jax.random.PRNGKey(n), n))
+        assert perm.dtype == np.int32 and sorted(perm.tolist()) == list(range(n))
+    # Where each of 8 indices lands over 4000 shuffles: binomial(4000, 1/8), 500 +- 21 (5 sigma: +-105).
+    perms = np.asarray(
+        jax.vmap(lambda k: random_permutation(k, 8))(jax.random.split(jax.random.PRNGKey(0), 4000))
+    )
+    counts = np.stack([(perms == i).sum(0) for i in range(8)])  # [index, position]
+    assert counts.min() > 395 and counts.max() < 605, counts
+    assert not np.array_equal(perms[0], perms[1])
