@@ -100,6 +100,12 @@ class Compiled:
         return state if self.placement is None else jax.device_put(state, self.placement)
 
 
+# XLA options for programs that run once per run (building the initial state): LLVM level 0 and the
+# elemental emitters instead of the fusion emitters. Compiling the LBF preset's initialisation took
+# 1.4 s instead of 3.1 s; the program then runs in 24 ms instead of 7 ms.
+RUN_ONCE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
+
+
 def data_shards(config: cfg.Config, slots: int) -> int:
     """Host devices one seed trains on data-parallel: all of them for a lone seed, else 1."""
     count = len(jax.devices())
@@ -134,7 +140,7 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
         return _data_parallel(trainer, shards)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
-    init = jax.jit(init_seeds(trainer.init, slots))
+    init = jax.jit(init_seeds(trainer.init, slots), compiler_options=RUN_ONCE_COMPILER_OPTIONS)
     chunk = jax.jit(chunk_over_seeds(trainer, slots), donate_argnums=0, **kwargs)
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
 
@@ -192,7 +198,8 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     )
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
-        jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False)
+        jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False),
+        compiler_options=RUN_ONCE_COMPILER_OPTIONS,
     )
     chunk = jax.jit(
         jax.shard_map(
