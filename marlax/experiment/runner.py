@@ -54,9 +54,9 @@ def resolve(
 def seed_slots(num_seeds: int) -> int:
     """Seed slots: the seeds, padded to a multiple of the host devices so every core trains as many.
 
-    The padding slots train further seeds whose results are discarded (5 seeds on
-    2 cores: 6 slots, 3 per core, instead of 5 on one core). One seed is never
-    padded: it trains data-parallel instead.
+    The padding slots train further seeds whose results are discarded; they are
+    used only when data-parallel training does not fit the config (see
+    :func:`data_shards`, which otherwise takes seeds that do not split evenly).
     """
     count = len(jax.devices())
     return num_seeds if num_seeds == 1 else -(-num_seeds // count) * count
@@ -106,25 +106,32 @@ class Compiled:
 RUN_ONCE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
 
 
-def data_shards(config: cfg.Config, slots: int) -> int:
-    """Host devices one seed trains on data-parallel: all of them for a lone seed, else 1."""
+def data_shards(config: cfg.Config) -> int:
+    """Host devices each seed trains on data-parallel: all of them when the seeds do not split
+    evenly over the devices (one seed, or 3 seeds on 2 cores), else 1 (seeds sharded instead).
+
+    Splitting every seed's environments instead of padding the seeds wastes no
+    compute (3 seeds on 2 cores would otherwise train 4 slots); it costs an
+    all-reduce per gradient step.
+    """
     count = len(jax.devices())
     algo = config.algo
     local = algo.num_envs // count
     per_update = local if config.sequence_minibatches else local * algo.num_steps  # minibatch units
     fits = algo.num_envs % count == 0 and (algo.name == "a2c" or per_update % algo.num_minibatches == 0)
-    return count if slots == 1 and count > 1 and fits else 1
+    return count if count > 1 and config.train.seeds % count and fits else 1
 
 
 def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
     """Build and ``jit`` the seed-vmapped trainer, placed over the host devices.
 
-    Several seeds are sharded over the devices (one share per core); a lone seed
-    on several devices trains data-parallel, its environments split over them.
+    Seeds that split evenly over the devices are sharded over them (one share per
+    core); otherwise (one seed, or 3 on 2 cores) every seed trains data-parallel, its
+    environments split over the devices.
     """
     env = make(config.env.id, **config.env.options)
-    slots = seed_slots(config.train.seeds)
-    shards = data_shards(config, slots)
+    shards = data_shards(config)
+    slots = config.train.seeds if shards > 1 else seed_slots(config.train.seeds)
     # A vmapped seed axis turns every data-dependent branch into a select that runs all branches, so
     # resetting only the finished environments would cost extra there; one seed runs unvmapped.
     trainer = algos.make(
@@ -137,7 +144,7 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
     if shards > 1:
-        return _data_parallel(trainer, shards)
+        return _data_parallel(trainer, shards, slots)
     sharding = seed_sharding(slots)
     kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(init_seeds(trainer.init, slots), compiler_options=RUN_ONCE_COMPILER_OPTIONS)
@@ -179,8 +186,9 @@ def over_seeds(fn: Callable, slots: int) -> Callable:
     return one
 
 
-def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
-    """One seed, environments split over ``shards`` devices; everything else replicated."""
+def _data_parallel(trainer: algos.Trainer, shards: int, slots: int) -> Compiled:
+    """``slots`` seeds, each with its environments split over ``shards`` devices; everything else
+    replicated."""
     from jax.sharding import PartitionSpec as P
 
     mesh = jax.sharding.Mesh(np.array(jax.devices()[:shards]), ("env",))
@@ -198,12 +206,14 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
     )
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
-        jax.shard_map(over_seeds(trainer.init, 1), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False),
+        jax.shard_map(
+            init_seeds(trainer.init, slots), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False
+        ),
         compiler_options=RUN_ONCE_COMPILER_OPTIONS,
     )
     chunk = jax.jit(
         jax.shard_map(
-            chunk_over_seeds(trainer, 1),
+            chunk_over_seeds(trainer, slots),
             mesh=mesh,
             in_specs=(spec, P()),
             out_specs=(spec, P()),
@@ -211,7 +221,7 @@ def _data_parallel(trainer: algos.Trainer, shards: int) -> Compiled:
         ),
         donate_argnums=0,
     )
-    return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), 1)
+    return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), slots)
 
 
 def seed_keys(config: cfg.Config, offset: int = 0, slots: int | None = None) -> jax.Array:

@@ -84,9 +84,9 @@ runner.train(config, RunDir(sys.argv[1]), preset, progress=False, log=lambda _: 
 """
 
 
-@pytest.mark.parametrize("seeds, slots", [(2, 2), (3, 4)])
+@pytest.mark.parametrize("seeds, slots", [(2, 2), (4, 4)])
 def test_seeds_sharded_over_host_devices_match_one_device(tmp_path, seeds, slots):
-    """Seeds sharded over 2 host devices (one or two each, padded) give the 1-device metrics."""
+    """Seeds sharded over 2 host devices (one or two each) give the 1-device metrics."""
     import os
     import pathlib
     import subprocess
@@ -114,8 +114,9 @@ from marlax.experiment.rundir import RunDir
 from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
-config, preset = runner.resolve(None, TINY, seeds=1)
-assert runner.compile_trainer(config).trainer.data_shards == 2
+config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
+compiled = runner.compile_trainer(config)
+assert compiled.trainer.data_shards == 2 and compiled.slots == config.train.seeds
 quiet = dict(progress=False, log=lambda _: None)
 runner.train(config, RunDir(sys.argv[1] + "/full"), preset, **quiet)
 runner.train(config, RunDir(sys.argv[1] + "/part"), preset, stop_after_chunks=1, **quiet)
@@ -123,7 +124,9 @@ runner.train(config, RunDir(sys.argv[1] + "/part"), preset, **quiet)
 """
 
 
-def test_one_seed_trains_data_parallel_over_host_devices_and_resumes_exactly(tmp_path):
+@pytest.mark.parametrize("seeds", [1, 3])
+def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(tmp_path, seeds):
+    """One seed, or 3 on 2 devices, split their environments over the devices (no padding slots)."""
     import os
     import pathlib
     import subprocess
@@ -131,11 +134,15 @@ def test_one_seed_trains_data_parallel_over_host_devices_and_resumes_exactly(tmp
 
     root = pathlib.Path(__file__).parents[2]
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "PYTHONPATH": str(root)}
-    subprocess.run([sys.executable, "-c", DATA_PARALLEL, str(tmp_path)], check=True, env=env, cwd=root)
+    args = [sys.executable, "-c", DATA_PARALLEL, str(tmp_path), str(seeds)]
+    subprocess.run(args, check=True, env=env, cwd=root, timeout=300)
     full = (tmp_path / "full" / METRICS).read_text()
     assert full == (tmp_path / "part" / METRICS).read_text()
     rows = RunDir(tmp_path / "full").read_rows(METRICS)
     assert all(np.isfinite(float(r["policy_loss"])) for r in rows)
+    assert len(rows) == seeds * 6 and {int(r["seed"]) for r in rows} == set(range(seeds))
+    losses = {int(r["seed"]): r["policy_loss"] for r in rows if int(r["update"]) == 6}
+    assert len(set(losses.values())) == seeds  # every seed its own run
     assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
 
 

@@ -44,7 +44,7 @@ def test_agents_share_exactly_their_groups_parameters(scheme):
         return policy.action_params(actor, obs)[0][agent].sum()
 
     grads = jax.grad(loss)(params["actor"], 0)
-    kernel = grads["params"]["Dense_0"]["kernel"]  # the output layer
+    kernel = grads["params"]["out"]["kernel"]  # the output layer
     used = np.abs(np.asarray(kernel)).reshape(assignment.num_sets, -1).sum(-1) > 0
     assert used.tolist() == [g == assignment.groups[0] for g in range(assignment.num_sets)]
 
