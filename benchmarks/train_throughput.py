@@ -6,10 +6,10 @@ minibatches, 64x64 tanh MLPs, full parameter sharing, lr 2.5e-4 annealed,
 ``marlax train`` builds it: ``runner.resolve`` -> ``runner.compile_trainer``
 -> ``init`` and the chunk loop. Seeds are one ``vmap`` axis; with
 ``--devices N`` (XLA host devices, one per core) the runner decides how the
-seeds use the devices (``runner.seed_slots`` and ``compile_trainer``: padding
-slots whose results are discarded, one seed per device, or a lone seed
-trained data-parallel); ``seed_slots`` and ``devices_used`` in the output say
-what it chose.
+seeds use the devices (``runner.data_shards`` and ``compile_trainer``: seeds
+sharded over the devices when they split evenly, else every seed trained
+data-parallel); ``seed_slots`` and ``devices_used`` in the output say what it
+chose.
 
 Per seed count it reports: ahead-of-time compile time of the update chunk
 (``chunk.lower(state, active).compile()``; one program serves the last,
