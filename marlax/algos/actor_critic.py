@@ -392,8 +392,8 @@ class Trainer:
             runner.value_norm.update(target, self.data_axis) if algo.normalize_values else runner.value_norm
         )
         epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
-        stored = self.policy.recurrent and not self.config.network.gru_bptt
-        recurrent = self.policy.recurrent and not stored  # minibatches of whole rollouts
+        recurrent = self.config.sequence_minibatches  # minibatches of whole rollouts
+        stored = self.policy.recurrent and not recurrent  # minibatches of steps with their stored state
         samples = Sample(
             batch.obs,
             batch.critic_in if self.centralised else None,
