@@ -464,12 +464,14 @@ def make(
     data_axis: str | None = None,
     data_shards: int = 1,
     reset_slots: int | None = None,
+    seed_axis: str | None = None,
 ) -> Trainer:
     """Build the trainer for ``config`` on ``env`` (unwrapped world).
 
     ``data_axis``/``data_shards``: train one seed data-parallel over that
     ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments.
-    ``reset_slots``: :class:`~marlax.envs.wrappers.VecEnv`'s (0 when seeds are vmapped).
+    ``reset_slots``, ``seed_axis``: :class:`~marlax.envs.wrappers.VecEnv`'s (``seed_axis``: the
+    name of the ``vmap`` axis the seeds are mapped over, if they are).
     """
     assignment = assignment or resolve(config.sharing.scheme, env.spec)
     train_env = build_env(env, assignment)
@@ -498,5 +500,5 @@ def make(
     tx = optax.flatten(
         optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
     )
-    vec = VecEnv(train_env, algo.num_envs // data_shards, reset_slots)
+    vec = VecEnv(train_env, algo.num_envs // data_shards, reset_slots, seed_axis)
     return Trainer(config, train_env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)

@@ -173,18 +173,31 @@ class VecEnv:
     selected where done. All three give the same result; the middle branch is
     what keeps worlds whose episodes end at scattered times (LBF, coverage)
     from paying a full batch reset almost every step. ``reset_slots = 0``
-    (what vmapped seeds use: under ``vmap`` every branch runs) keeps only the
-    whole-batch reset, so the program holds one copy of the reset (each copy is
-    a few dozen kernels to compile).
+    keeps only the whole-batch reset, so the program holds one copy of the
+    reset (each copy is a few dozen kernels to compile).
+
+    ``sync_axis`` names a ``vmap`` axis (the seeds) over which this batch is
+    mapped. Under ``vmap`` a branch index that differs between the mapped
+    copies turns the ``switch`` into a select that computes every branch at
+    every step; with ``sync_axis`` the copies agree on one branch (the largest
+    any of them needs, ``lax.pmax``), which stays a real branch. Since every
+    branch gives the same result, only the cost changes.
     ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
     hold the pre-reset values.
     """
 
-    def __init__(self, env: MultiAgentEnv, num_envs: int, reset_slots: int | None = None):
+    def __init__(
+        self,
+        env: MultiAgentEnv,
+        num_envs: int,
+        reset_slots: int | None = None,
+        sync_axis: str | None = None,
+    ):
         self.env = env
         self.num_envs = int(num_envs)
         self.spec = env.spec
         self.reset_slots = max(1, self.num_envs // 16) if reset_slots is None else int(reset_slots)
+        self.sync_axis = sync_axis
 
     def reset(self, key: jax.Array):
         return jax.vmap(self.env.reset)(jax.random.split(key, self.num_envs))
@@ -218,6 +231,8 @@ class VecEnv:
         else:
             branch = jnp.where(finished == 0, 0, jnp.where(finished <= self.reset_slots, 1, 2))
             branches = [lambda: (obs, state), reset_some, reset_all]
+        if self.sync_axis is not None:
+            branch = jax.lax.pmax(branch, self.sync_axis)
         obs, state = jax.lax.switch(branch, branches)
         return obs, state, reward, terminated, truncated, info
 

@@ -106,6 +106,10 @@ class Compiled:
 RUN_ONCE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
 
 
+# The name of the vmap axis of seed slots (VecEnv agrees on its reset branch over it).
+SEED_AXIS = "seeds"
+
+
 def data_shards(config: cfg.Config) -> int:
     """Host devices each seed trains on data-parallel: all of them when the seeds do not split
     evenly over the devices (one seed, or 3 seeds on 2 cores), else 1 (seeds sharded instead).
@@ -132,14 +136,15 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     env = make(config.env.id, **config.env.options)
     shards = data_shards(config)
     slots = config.train.seeds if shards > 1 else seed_slots(config.train.seeds)
-    # A vmapped seed axis turns every data-dependent branch into a select that runs all branches, so
-    # resetting only the finished environments would cost extra there; one seed runs unvmapped.
+    # Vmapped seeds agree on the reset branch (VecEnv's sync_axis), so it stays a real branch; they
+    # keep only the whole-batch reset (one copy of the reset to compile). One seed runs unvmapped.
     trainer = algos.make(
         config,
         env,
         data_axis="env" if shards > 1 else None,
         data_shards=shards,
         reset_slots=None if slots == 1 else 0,
+        seed_axis=None if slots == 1 else SEED_AXIS,
     )
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
@@ -177,7 +182,7 @@ def over_seeds(fn: Callable, slots: int) -> Callable:
     """``fn`` mapped over a leading seed axis: ``vmap``, or for one slot a plain call on ``x[0]``
     whose outputs get the axis back (same values, and its ``cond``s stay real branches)."""
     if slots > 1:
-        return jax.vmap(fn)
+        return jax.vmap(fn, axis_name=SEED_AXIS)
 
     def one(*args):
         out = fn(*jax.tree_util.tree_map(lambda x: x[0], args))

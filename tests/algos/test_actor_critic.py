@@ -9,7 +9,8 @@ from tests.experiment.tiny import TINY
 
 
 def trainer(*overrides):
-    config, _ = resolve(None, TINY + ["algo.gamma=0.5", "algo.gae_lambda=1.0", *overrides])
+    """A one-seed trainer: its functions are called as they are, not over a seed axis."""
+    config, _ = resolve(None, TINY + ["algo.gamma=0.5", "algo.gae_lambda=1.0", *overrides], seeds=1)
     return compile_trainer(config).trainer
 
 

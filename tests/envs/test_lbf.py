@@ -522,6 +522,24 @@ def test_reset_fixed_levels_and_forced_cooperation():
         np.testing.assert_array_equal(state.food_level, [6, 6, 6])  # the cap: 1 + 2 + 3
 
 
+def test_reset_spawns_uniformly_over_the_allowed_cells():
+    """Agents land on every cell and food on every allowed cell equally often (5-sigma bounds)."""
+    env = LevelBasedForaging(size=5, num_agents=2, num_food=1)
+    draws = 20_000
+    states = jax.jit(jax.vmap(lambda k: env.reset(k)[1]))(jax.random.split(jax.random.PRNGKey(7), draws))
+    pos, food = np.asarray(states.player_pos), np.asarray(states.food_pos[:, 0])
+    agent_cells = (pos[..., 0] * 5 + pos[..., 1]).reshape(-1)
+    expected = 2 * draws / 25
+    counts = np.bincount(agent_cells, minlength=25)
+    assert np.all(np.abs(counts - expected) < 5 * np.sqrt(expected)), counts
+    # With both agents off the 3x3 interior, the food is uniform over those 9 cells.
+    off = ~((pos >= 1) & (pos <= 3)).all(-1).any(-1)
+    food_cells = food[off, 0] * 5 + food[off, 1]
+    expected = off.sum() / 9
+    counts = np.bincount(food_cells, minlength=25)[[6, 7, 8, 11, 12, 13, 16, 17, 18]]
+    assert counts.sum() == off.sum() and np.all(np.abs(counts - expected) < 5 * np.sqrt(expected)), counts
+
+
 PROPERTY_ENV = LevelBasedForaging(size=6, num_agents=4, num_food=3, max_player_level=2, max_steps=40, sight=2)
 
 

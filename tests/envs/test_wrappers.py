@@ -113,3 +113,50 @@ def test_vec_env_partial_and_whole_batch_resets_agree():
         other = trajectory(slots)
         for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(other), strict=True):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def primitives(jaxpr) -> set[str]:
+    """Every primitive's name in ``jaxpr`` and the programs nested in it."""
+    names = set()
+    for eqn in jaxpr.eqns:
+        names.add(eqn.primitive.name)
+        for param in eqn.params.values():
+            for sub in param if isinstance(param, (tuple, list)) else (param,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    names |= primitives(inner)
+    return names
+
+
+def test_vec_env_vmapped_copies_agree_on_a_real_reset_branch():
+    """Under ``vmap`` with ``sync_axis`` the reset stays a real branch (a ``cond``, not a select that
+    computes every branch) and every mapped copy gets the same result as on its own."""
+    env = marlax.make("lbf-v0", size=4, num_food=1, max_food_level=1, max_steps=10)
+    seeds, batch = 3, 8
+
+    def trajectory(vec, key):
+        def body(carry, key):
+            obs, state = carry
+            act_key, step_key = jax.random.split(key)
+            logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)
+            actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
+            obs, state, reward, term, trunc, _ = vec.step(step_key, state, actions)
+            return (obs, state), (obs, reward, term | trunc)
+
+        start = vec.reset(key)
+        return jax.lax.scan(body, start, jax.random.split(key, 30))[1]
+
+    keys = jax.random.split(jax.random.PRNGKey(3), seeds)
+    for slots in (0, 2):
+        synced = VecEnv(env, batch, reset_slots=slots, sync_axis="seeds")
+        mapped = jax.vmap(lambda k, vec=synced: trajectory(vec, k), axis_name="seeds")
+        assert "cond" in primitives(jax.make_jaxpr(mapped)(keys).jaxpr)
+        alone = VecEnv(env, batch, reset_slots=slots)
+        unsynced = jax.vmap(lambda k, vec=alone: trajectory(vec, k))
+        assert "cond" not in primitives(jax.make_jaxpr(unsynced)(keys).jaxpr)
+        out = jax.jit(mapped)(keys)
+        for s in range(seeds):
+            ref = jax.jit(lambda k, vec=alone: trajectory(vec, k))(keys[s])
+            for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref), strict=True):
+                np.testing.assert_array_equal(np.asarray(a)[s], np.asarray(b))
+        assert np.asarray(out[2]).any()  # episodes ended, so the reset branches ran

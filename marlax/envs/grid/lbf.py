@@ -130,13 +130,6 @@ NUM_ACTIONS = 6
 MOVES = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1], [0, 0]], np.int32)
 
 
-def _pick(allowed: jax.Array, u: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(cell, found)``: a uniformly random True entry of ``allowed`` ``[R*C]``, chosen by ``u``."""
-    count = jnp.sum(allowed)
-    k = jnp.minimum(jnp.floor(u * count).astype(jnp.int32), jnp.maximum(count - 1, 0))
-    return jnp.argmax(jnp.cumsum(allowed) > k), count > 0
-
-
 @struct.dataclass
 class LBFState(EnvState):
     """Level-based foraging state (N agents, F food slots).
@@ -267,10 +260,15 @@ class LevelBasedForaging(MultiAgentEnv):
 
     def reset(self, key: jax.Array) -> tuple[jax.Array, LBFState]:
         n, f, rows, cols = self.n, self.f, self.rows, self.cols
-        # One uniform number per random choice (2N + 2F in all, from one draw): under VecEnv a
-        # reset runs for the whole batch, and generating random numbers dominates its cost.
-        u = jax.random.uniform(key, (2 * n + 2 * f,))
-        level_u, cell_u, food_cell_u, food_level_u = u[:n], u[n : 2 * n], u[2 * n : 2 * n + f], u[2 * n + f :]
+        cells = rows * cols
+        # One draw for the whole reset: a random priority per cell for the agents and another for
+        # the food, and one number per level. The N highest agent priorities are N distinct cells,
+        # uniformly at random; each food item takes the allowed cell of highest priority, which is
+        # uniform over the cells still allowed (the priorities are exchangeable given the earlier
+        # picks). Masked maxima compile to a few kernels where cumulative-count picks took dozens.
+        u = jax.random.uniform(key, (2 * cells + n + f,))
+        agent_u, food_u = u[:cells], u[cells : 2 * cells]
+        level_u, food_level_u = u[2 * cells : 2 * cells + n], u[2 * cells + n :]
         if self.fixed_levels:
             levels = jnp.asarray(self.fixed_levels, jnp.int32)
         else:
@@ -278,12 +276,9 @@ class LevelBasedForaging(MultiAgentEnv):
             draw = jnp.floor(level_u * span).astype(jnp.int32)
             levels = self.min_player_level + jnp.minimum(draw, span - 1)
 
-        def place_agent(free, u):
-            cell, _ = _pick(free, u)
-            return free & (jnp.arange(rows * cols) != cell), cell
-
-        free, cells = jax.lax.scan(place_agent, jnp.ones((rows * cols,), jnp.bool_), cell_u, unroll=True)
-        player_pos = jnp.stack([cells // cols, cells % cols], axis=-1).astype(jnp.int32)  # [N, 2]
+        _, agent_cells = jax.lax.top_k(agent_u, n)
+        player_pos = jnp.stack([agent_cells // cols, agent_cells % cols], axis=-1).astype(jnp.int32)  # [N, 2]
+        free = jnp.ones((cells,), jnp.bool_).at[agent_cells].set(False)
 
         cap = self.max_food_level if self.max_food_level else jnp.sum(jnp.sort(levels)[:3])
         low = cap if self.force_coop else jnp.minimum(self.min_food_level, cap)
@@ -291,9 +286,9 @@ class LevelBasedForaging(MultiAgentEnv):
         grid_r, grid_c = jnp.asarray(grid_r.reshape(-1)), jnp.asarray(grid_c.reshape(-1))  # [R*C]
         interior = (grid_r >= 1) & (grid_r <= rows - 2) & (grid_c >= 1) & (grid_c <= cols - 2)
 
-        def place_food(allowed, draws):
-            cell_u, level_u = draws
-            cell, ok = _pick(allowed, cell_u)
+        def place_food(allowed, level_u):
+            cell = jnp.argmax(jnp.where(allowed, food_u, -1.0))
+            ok = allowed[cell]
             level = jnp.minimum(low + jnp.floor(level_u * (cap - low + 1)).astype(jnp.int32), cap)
             row, col = cell // cols, cell % cols
             dr, dc = jnp.abs(grid_r - row), jnp.abs(grid_c - col)
@@ -301,9 +296,7 @@ class LevelBasedForaging(MultiAgentEnv):
             allowed = jnp.where(ok, allowed & ~near, allowed)
             return allowed, (jnp.stack([row, col]).astype(jnp.int32), jnp.where(ok, level, 0))
 
-        _, (food_pos, food_level) = jax.lax.scan(
-            place_food, interior & free, (food_cell_u, food_level_u), unroll=True
-        )
+        _, (food_pos, food_level) = jax.lax.scan(place_food, interior & free, food_level_u, unroll=True)
         state = LBFState(
             step=jnp.zeros((), jnp.int32),
             player_pos=player_pos,
