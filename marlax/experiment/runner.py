@@ -136,24 +136,40 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     env = make(config.env.id, **config.env.options)
     shards = data_shards(config)
     slots = config.train.seeds if shards > 1 else seed_slots(config.train.seeds)
+    sharding = None if shards > 1 else seed_sharding(slots)
+    local = slots if sharding is None else slots // len(sharding.mesh.devices.flat)  # seeds per device
     # Vmapped seeds agree on the reset branch (VecEnv's sync_axis), so it stays a real branch; they
-    # keep only the whole-batch reset (one copy of the reset to compile). One seed runs unvmapped.
+    # keep only the whole-batch reset (one copy of the reset to compile). One seed per device runs
+    # unvmapped, with every reset branch.
     trainer = algos.make(
         config,
         env,
         data_axis="env" if shards > 1 else None,
         data_shards=shards,
-        reset_slots=None if slots == 1 else 0,
-        seed_axis=None if slots == 1 else SEED_AXIS,
+        reset_slots=None if local == 1 else 0,
+        seed_axis=None if local == 1 else SEED_AXIS,
     )
     if chunk_updates is not None:
         trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
     if shards > 1:
         return _data_parallel(trainer, shards, slots)
-    sharding = seed_sharding(slots)
-    kwargs = {} if sharding is None else {"out_shardings": sharding}
     init = jax.jit(init_seeds(trainer.init, slots), compiler_options=RUN_ONCE_COMPILER_OPTIONS)
-    chunk = jax.jit(chunk_over_seeds(trainer, slots), donate_argnums=0, **kwargs)
+    if sharding is None:
+        chunk = jax.jit(chunk_over_seeds(trainer, slots), donate_argnums=0)
+    else:
+        # Each device runs its own seeds (shard_map): nothing crosses devices, the seed axis the
+        # reset branch agrees over is the device's own, and one seed per device is not vmapped.
+        spec = jax.sharding.PartitionSpec("seed")
+        chunk = jax.jit(
+            jax.shard_map(
+                chunk_over_seeds(trainer, local),
+                mesh=sharding.mesh,
+                in_specs=(spec, jax.sharding.PartitionSpec()),
+                out_specs=(spec, spec),
+                check_vma=False,
+            ),
+            donate_argnums=0,
+        )
     return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
 
 
