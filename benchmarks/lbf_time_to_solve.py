@@ -38,6 +38,7 @@ import argparse
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
@@ -112,12 +113,18 @@ def main() -> None:
         return timed_compile(runner.evaluator(trainer, args.eval_episodes, mode), params, eval_keys)
 
     start = time.perf_counter()
-    init_fn, compile_init_s = timed_compile(compiled.init, keys)
-    state = init_fn(keys)
-    if compiled.placement is not None:  # what Compiled.start does
-        state = jax.device_put(state, compiled.placement)
-    chunk_fn, compile_chunk_s = timed_compile(compiled.chunk, state, np.int32(chunk))
-    eval_fn, compile_eval_s = evaluator(args.mode, state.params)
+    # As `marlax train` does (runner.prepare): the chunk and the evaluator compile in threads while
+    # the main thread compiles and builds the initial state; each program's own time is reported,
+    # and compile_s is the wall time of the whole phase.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        spec = compiled.state_spec(keys)
+        chunk_job = pool.submit(timed_compile, compiled.chunk, spec, np.int32(chunk))
+        eval_job = pool.submit(evaluator, args.mode, spec.params)
+        init_fn, compile_init_s = timed_compile(compiled.init, keys)
+        state = init_fn(keys)
+        if compiled.placement is not None:  # what Compiled.start does
+            state = jax.device_put(state, compiled.placement)
+        (chunk_fn, compile_chunk_s), (eval_fn, compile_eval_s) = chunk_job.result(), eval_job.result()
     compile_s = time.perf_counter() - start
     other = "sample" if args.mode == "greedy" else "greedy"
     excluded_s = 0.0  # time spent on the side evaluation, kept off the clock

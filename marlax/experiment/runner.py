@@ -14,6 +14,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import jax
@@ -81,10 +82,12 @@ class Compiled:
 
     ``init`` builds the state on one device; :meth:`start` also places it where
     ``chunk`` expects it (``placement``: the seed sharding, or None when ``init``
-    already places it). Initialising straight into the seed sharding
-    (``out_shardings`` on ``init``) deadlocked XLA:CPU (jax 0.10.2) in the
-    batched QR of the orthogonal initialiser whenever a device held several
-    seeds; building on one device and moving the result does not.
+    already places it). ``state_shardings`` is where the state's leaves live (a
+    sharding, or a tree of them that prefixes the state; None: one device).
+    Initialising straight into the seed sharding (``out_shardings`` on ``init``)
+    deadlocked XLA:CPU (jax 0.10.2) in the batched QR of the orthogonal
+    initialiser whenever a device held several seeds; building on one device and
+    moving the result does not.
     """
 
     trainer: algos.Trainer
@@ -93,11 +96,27 @@ class Compiled:
     sharding: Any
     slots: int
     placement: Any = None
+    state_shardings: Any = None
 
     def start(self, keys: jax.Array) -> Any:
         """The initial state for ``keys [slots, 2]``, placed for ``chunk``."""
         state = self.init(keys)
         return state if self.placement is None else jax.device_put(state, self.placement)
+
+    def state_spec(self, keys: jax.Array) -> Any:
+        """Shapes, dtypes and shardings of ``start(keys)``, without computing it (for compiling
+        ``chunk`` ahead of time)."""
+        spec = jax.eval_shape(self.init, keys)
+        if self.state_shardings is None:
+            return spec
+
+        def place(sharding: Any, subtree: Any) -> Any:
+            return jax.tree_util.tree_map(
+                lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding), subtree
+            )
+
+        is_sharding = lambda x: isinstance(x, jax.sharding.Sharding)  # noqa: E731
+        return jax.tree_util.tree_map(place, self.state_shardings, spec, is_leaf=is_sharding)
 
 
 # XLA options for programs that run once per run (building the initial state): LLVM level 0 and the
@@ -170,7 +189,7 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
             ),
             donate_argnums=0,
         )
-    return Compiled(trainer, init, chunk, sharding, slots, placement=sharding)
+    return Compiled(trainer, init, chunk, sharding, slots, placement=sharding, state_shardings=sharding)
 
 
 def init_seeds(init: Callable, slots: int) -> Callable:
@@ -242,7 +261,10 @@ def _data_parallel(trainer: algos.Trainer, shards: int, slots: int) -> Compiled:
         ),
         donate_argnums=0,
     )
-    return Compiled(trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), slots)
+    shardings = jax.tree_util.tree_map(lambda p: jax.sharding.NamedSharding(mesh, p), spec)
+    return Compiled(
+        trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), slots, state_shardings=shardings
+    )
 
 
 def seed_keys(config: cfg.Config, offset: int = 0, slots: int | None = None) -> jax.Array:
@@ -334,31 +356,57 @@ def train(
         checkpoints.close()
 
 
+def prepare(config: cfg.Config, compiled: Compiled, keys: jax.Array, pool: ThreadPoolExecutor) -> Future:
+    """Start compiling the chunk program (its executable is the returned future's result) and the
+    final evaluations on ``pool``'s threads.
+
+    Tracing holds Python's lock but XLA's compilation does not, so one program's tracing overlaps
+    another's compilation and the caller can build the initial state meanwhile (the LBF benchmark's
+    initial state, chunk and evaluator: 12.4-13.3 s instead of 14.6-15.2 s one after another on 2
+    cores). A compiled evaluator lands in ``jax.jit``'s own cache, where the later call finds it.
+    """
+    spec = compiled.state_spec(keys)
+    chunk = pool.submit(
+        lambda: compiled.chunk.lower(spec, np.int32(compiled.trainer.chunk_updates)).compile()
+    )
+    if compiled.slots == config.train.seeds:  # padded slots are dropped before evaluating
+        eval_keys = seed_keys(config, EVAL_SEED_OFFSET)
+        for mode in final_modes(config):
+            fn = evaluator(compiled.trainer, config.train.eval_episodes, mode)
+            pool.submit(lambda fn=fn: fn.lower(spec.params, eval_keys).compile())
+    return chunk
+
+
+def final_modes(config: cfg.Config) -> tuple[str, str]:
+    """The evaluations at the end of a run: the trained policy's (greedy or sampled), then random."""
+    return ("greedy" if config.train.eval_greedy else "sample", "random")
+
+
 def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks):
     keys = seed_keys(config, slots=compiled.slots)
-    state = compiled.start(keys)
     done = checkpoints.latest() or 0
+    chunk_updates = compiled.trainer.chunk_updates
+    start = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        # The chunk and the final evaluations compile while the initial state is built.
+        pending = prepare(config, compiled, keys, pool) if done < config.num_updates else None
+        state = compiled.start(keys)
+        chunk_fn = pending.result() if pending else None
+    compile_seconds = time.perf_counter() - start
     rows = []
     if done:
         state = checkpoints.restore(done, state)
         rows = [r for r in run.read_rows(METRICS) if int(r["update"]) <= done]
         log(f"resuming {run.path} from update {done}/{config.num_updates}")
-    chunk_updates = compiled.trainer.chunk_updates
     batch = config.algo.batch_steps
     bar = Progress(progress, config.num_updates * batch, done * batch, f"{preset or config.env.id}")
-    compile_seconds = 0.0
     run_seconds = 0.0
     chunks = 0
     trained = 0
-    chunk_fn = None
     try:
         while done < config.num_updates:
             length = min(chunk_updates, config.num_updates - done)
             active = np.int32(length)
-            if chunk_fn is None:
-                start = time.perf_counter()
-                chunk_fn = compiled.chunk.lower(state, active).compile()
-                compile_seconds += time.perf_counter() - start
             start = time.perf_counter()
             state, metrics = chunk_fn(state, active)
             metrics = {k: v[:, :length] for k, v in jax.device_get(real_seeds(config, metrics)).items()}
@@ -433,10 +481,9 @@ def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
     """Evaluate the trained policy against uniform random actions; write eval.csv, plot, summary."""
     from marlax.analysis.plots import learning_curve
 
-    mode = "greedy" if config.train.eval_greedy else "sample"
+    mode, _ = final_modes(config)
     results = {
-        mode: evaluate(config, trainer, state.params, config.train.eval_episodes, mode),
-        "random": evaluate(config, trainer, state.params, config.train.eval_episodes, "random"),
+        m: evaluate(config, trainer, state.params, config.train.eval_episodes, m) for m in final_modes(config)
     }
     run.write_rows(EVAL, eval_rows(config, results))
     per_seed = results[mode]["return"].mean(axis=1)

@@ -73,13 +73,19 @@ def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypa
 
 SHARDED = """
 import sys
+import numpy as np
 from marlax.experiment import runner
 from marlax.experiment.rundir import RunDir
 from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-assert runner.compile_trainer(config).slots == int(sys.argv[3])
+compiled = runner.compile_trainer(config)
+assert compiled.slots == int(sys.argv[3])
+# Each device trains its own seeds: nothing crosses devices inside the chunk.
+spec = compiled.state_spec(runner.seed_keys(config, slots=compiled.slots))
+hlo = compiled.chunk.lower(spec, np.int32(2)).compile().as_text()
+assert "all-reduce" not in hlo and "all-gather" not in hlo and "collective-permute" not in hlo
 runner.train(config, RunDir(sys.argv[1]), preset, progress=False, log=lambda _: None)
 """
 
