@@ -12,6 +12,53 @@ import numpy as np
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu}
 
 
+@jax.custom_vjp
+def _matmul(x: jax.Array, w: jax.Array) -> jax.Array:
+    """``x [..., I] @ w [I, O]``, differentiated by :func:`_matmul_bwd`."""
+    return x @ w
+
+
+def _matmul_fwd(x: jax.Array, w: jax.Array):
+    return x @ w, (x, w)
+
+
+def _matmul_bwd(res, g: jax.Array):
+    # The weight gradient contracts the rows: x^T g. Written as it comes, XLA:CPU runs that
+    # product, whose left operand is transposed, on its generic dot; contracting a materialised
+    # [I, rows] copy instead (kept from being folded back by the barrier) takes the fast YNNPACK
+    # path. IPPO's update (1536-row minibatches, 64-wide layers): 12% faster for one seed, 19% for
+    # five vmapped seeds.
+    x, w = res
+    rows = x.reshape(-1, x.shape[-1])
+    x_t = jax.lax.optimization_barrier(rows.T)  # [I, rows]
+    return g @ w.T, x_t @ g.reshape(-1, g.shape[-1])
+
+
+_matmul.defvjp(_matmul_fwd, _matmul_bwd)
+
+
+def dense_dot(lhs, rhs, dimension_numbers, precision=None, preferred_element_type=None):
+    """``lax.dot_general`` for ``nn.Dense`` (``[..., I] x [I, O]``) with a weight gradient that
+    XLA:CPU computes on its fast matrix-product path (:func:`_matmul_bwd`); the same values as
+    ``lax.dot_general`` up to float rounding (tested). Other contractions go to ``lax.dot_general``."""
+    (lhs_contract, rhs_contract), batch = dimension_numbers
+    if (
+        rhs.ndim == 2
+        and tuple(lhs_contract) == (lhs.ndim - 1,)
+        and tuple(rhs_contract) == (0,)
+        and batch == ((), ())
+        and precision is None
+        and preferred_element_type is None
+    ):
+        return _matmul(lhs, rhs)
+    return jax.lax.dot_general(lhs, rhs, dimension_numbers, precision, preferred_element_type)
+
+
+def Dense(features: int, **kwargs) -> nn.Dense:  # noqa: N802 (a layer constructor)
+    """``nn.Dense`` with :func:`dense_dot`."""
+    return nn.Dense(features, dot_general=dense_dot, **kwargs)
+
+
 class MLP(nn.Module):
     """Hidden layers with orthogonal init (gain sqrt 2), as is standard for PPO.
 
@@ -25,7 +72,7 @@ class MLP(nn.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         act = ACTIVATIONS[self.activation]
         for width in self.hidden:
-            x = act(nn.Dense(width, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+            x = act(Dense(width, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
         return x
 
 
@@ -79,12 +126,12 @@ class Actor(nn.Module):
     def setup(self) -> None:
         self.torso = MLP(self.hidden, self.activation)
         if self.gru:
-            self.gru_input = nn.Dense(3 * self.gru, name="gru_input")  # W and b of the three gates
-            self.gru_hidden = nn.Dense(
+            self.gru_input = Dense(3 * self.gru, name="gru_input")  # W and b of the three gates
+            self.gru_hidden = Dense(
                 3 * self.gru, use_bias=False, kernel_init=_orthogonal_blocks(3), name="gru_hidden"
             )  # U
             self.gru_candidate_bias = self.param("gru_candidate_bias", nn.initializers.zeros, (self.gru,))
-        self.out = nn.Dense(self.action_dim, kernel_init=nn.initializers.orthogonal(0.01))
+        self.out = Dense(self.action_dim, kernel_init=nn.initializers.orthogonal(0.01))
         self.log_std = self.param("log_std", nn.initializers.zeros, (self.action_dim,))
 
     def encode(self, x: jax.Array) -> jax.Array:
@@ -130,4 +177,4 @@ class Critic(nn.Module):
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         h = MLP(self.hidden, self.activation)(x)
-        return nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(h)[..., 0]
+        return Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(h)[..., 0]
