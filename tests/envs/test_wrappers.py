@@ -155,8 +155,9 @@ def test_vec_env_vmapped_copies_agree_on_a_real_reset_branch():
         unsynced = jax.vmap(lambda k, vec=alone: trajectory(vec, k))
         assert "cond" not in primitives(jax.make_jaxpr(unsynced)(keys).jaxpr)
         out = jax.jit(mapped)(keys)
+        on_its_own = jax.jit(lambda k, vec=alone: trajectory(vec, k))  # compiled once, run per seed
         for s in range(seeds):
-            ref = jax.jit(lambda k, vec=alone: trajectory(vec, k))(keys[s])
+            ref = on_its_own(keys[s])
             for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref), strict=True):
                 np.testing.assert_array_equal(np.asarray(a)[s], np.asarray(b))
         assert np.asarray(out[2]).any()  # episodes ended, so the reset branches ran

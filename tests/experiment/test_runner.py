@@ -82,7 +82,10 @@ assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
 compiled = runner.compile_trainer(config)
 assert compiled.slots == int(sys.argv[3])
-# Each device trains its own seeds: nothing crosses devices inside the chunk.
+# Each device trains its own seeds: nothing crosses devices inside the chunk. (The compilation cache
+# lets the training below reuse this compilation.)
+jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "-xla")
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 spec = compiled.state_spec(runner.seed_keys(config, slots=compiled.slots))
 hlo = compiled.chunk.lower(spec, np.int32(2)).compile().as_text()
 assert "all-reduce" not in hlo and "all-gather" not in hlo and "collective-permute" not in hlo
