@@ -126,6 +126,9 @@ assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
 compiled = runner.compile_trainer(config)
 assert compiled.trainer.data_shards == 2 and compiled.slots == config.train.seeds
+# Each train() below compiles the same programs; the compilation cache lets the later ones reuse them.
+jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 quiet = dict(progress=False, log=lambda _: None)
 runner.train(config, RunDir(sys.argv[1] + "/full"), preset, **quiet)
 runner.train(config, RunDir(sys.argv[1] + "/part"), preset, stop_after_chunks=1, **quiet)
