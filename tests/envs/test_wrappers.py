@@ -86,6 +86,21 @@ def test_vec_env_resets_only_finished_copies():
     np.testing.assert_array_equal(np.asarray(info["final_obs"][:, 0, 0]), [8, 2])
 
 
+def random_play(vec: VecEnv, reset_key, step_key, steps: int):
+    """``steps`` steps of uniformly random valid actions from ``vec.reset(reset_key)``: per step
+    ``(obs [T, E, N, D], state, reward [T, E, N], done [T, E])``, each after the step."""
+
+    def body(carry, key):
+        obs, state = carry
+        act_key, key = jax.random.split(key)
+        logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)
+        actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
+        obs, state, reward, term, trunc, _ = vec.step(key, state, actions)
+        return (obs, state), (obs, state, reward, term | trunc)
+
+    return jax.lax.scan(body, vec.reset(reset_key), jax.random.split(step_key, steps))[1]
+
+
 def test_vec_env_partial_and_whole_batch_resets_agree():
     """Resetting only the finished copies (any number of slots) equals resetting the whole batch."""
     # Random agents next to one food item load it at scattered times (food levels 1: anyone can).
@@ -94,17 +109,9 @@ def test_vec_env_partial_and_whole_batch_resets_agree():
 
     def trajectory(slots):
         vec = VecEnv(env, batch, reset_slots=slots)
-
-        def body(carry, key):
-            obs, state = carry
-            act_key, step_key = jax.random.split(key)
-            logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)
-            actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
-            obs, state, _, term, trunc, _ = vec.step(step_key, state, actions)
-            return (obs, state), (obs, state, jnp.sum(term | trunc))
-
-        start = vec.reset(jax.random.PRNGKey(0))
-        return jax.jit(lambda: jax.lax.scan(body, start, jax.random.split(jax.random.PRNGKey(1), 40))[1])()
+        run = jax.jit(lambda: random_play(vec, jax.random.PRNGKey(0), jax.random.PRNGKey(1), 40))
+        obs, state, _, done = run()
+        return obs, state, jnp.sum(done, axis=-1)
 
     whole = trajectory(0)  # no slots: every step with an ending resets the whole batch
     counts = set(np.asarray(whole[2]).tolist())
@@ -135,16 +142,8 @@ def test_vec_env_vmapped_copies_agree_on_a_real_reset_branch():
     seeds, batch = 3, 8
 
     def trajectory(vec, key):
-        def body(carry, key):
-            obs, state = carry
-            act_key, step_key = jax.random.split(key)
-            logits = jnp.where(vec.action_mask(state), 0.0, -jnp.inf)
-            actions = jax.random.categorical(act_key, logits).astype(jnp.int32)
-            obs, state, reward, term, trunc, _ = vec.step(step_key, state, actions)
-            return (obs, state), (obs, reward, term | trunc)
-
-        start = vec.reset(key)
-        return jax.lax.scan(body, start, jax.random.split(key, 30))[1]
+        obs, _, reward, done = random_play(vec, key, key, 30)
+        return obs, reward, done
 
     keys = jax.random.split(jax.random.PRNGKey(3), seeds)
     for slots in (0, 2):
