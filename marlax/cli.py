@@ -50,6 +50,8 @@ def train(
     """Train a preset (default: IPPO, full sharing, simple_spread with 3 agents), or resume a run."""
     import time
 
+    hostflags.use_compile_cache()
+
     from marlax.experiment import runner
     from marlax.experiment.config import from_dict
     from marlax.experiment.presets import available
@@ -92,6 +94,8 @@ def eval_(
     """Evaluate a run's latest checkpoint against uniform random actions."""
     import json
 
+    hostflags.use_compile_cache()
+
     from marlax.experiment import runner
     from marlax.experiment.rundir import RunDir
 
@@ -117,6 +121,7 @@ def render(
     greedy: Annotated[bool, typer.Option(help="most likely action instead of sampling")] = False,
 ) -> None:
     """Render one episode of a trained policy (final frame PNG, or a GIF with --gif)."""
+    hostflags.use_compile_cache()
     from marlax.analysis.render import render_episode
     from marlax.experiment import runner
     from marlax.experiment.rundir import RunDir

@@ -11,6 +11,11 @@ win over both settings:
   (15-20%) faster on a 2-core Xeon with the same run time within noise (CPU time
   per update 92 vs 93 ms and 90 vs 87 ms in alternating runs); level 0 compiled
   faster still but ran 3x slower.
+
+``use_compile_cache()`` (also run by the ``marlax`` command) turns on JAX's
+persistent compilation cache, so that a run whose programs were compiled before
+(the same preset again, a resumed run, a later evaluation) loads them from disk
+instead of compiling them again.
 """
 
 from __future__ import annotations
@@ -19,6 +24,10 @@ import os
 
 DEVICES_FLAG = "xla_force_host_platform_device_count"
 OPT_LEVEL_FLAG = "xla_backend_optimization_level"
+CACHE_ENV = "MARLAX_COMPILE_CACHE"
+# Programs that compile faster than this are not worth a disk entry (seconds).
+CACHE_MIN_COMPILE_S = 0.5
+CACHE_MAX_BYTES = 2 * 1024**3
 
 
 def usable_cores() -> int:
@@ -36,3 +45,42 @@ def configure(devices: int | None = None, opt_level: int | None = 1) -> str:
         flags.append(f"--{OPT_LEVEL_FLAG}={opt_level}")
     os.environ["XLA_FLAGS"] = " ".join(flags)
     return os.environ["XLA_FLAGS"]
+
+
+def compile_cache_dir() -> str | None:
+    """The folder for compiled programs: ``$MARLAX_COMPILE_CACHE`` (``off``: none), else
+    ``$XDG_CACHE_HOME/marlax/xla`` (``~/.cache/marlax/xla``)."""
+    chosen = os.environ.get(CACHE_ENV)
+    if chosen is not None:
+        return None if chosen.strip().lower() in ("", "off", "0", "false", "none") else chosen
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "marlax", "xla")
+
+
+def use_compile_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache in :func:`compile_cache_dir` unless a cache
+    folder is already configured (that one wins); returns the folder in use, or None.
+
+    The cache only saves time: a folder that cannot be created leaves it off (with a warning),
+    and a cached program is the same executable XLA would build again (its key covers the
+    program, the XLA flags and the jax and jaxlib versions).
+    """
+    import jax
+
+    current = jax.config.jax_compilation_cache_dir
+    if current:
+        return current
+    path = compile_cache_dir()
+    if path is None:
+        return None
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        import warnings
+
+        warnings.warn(f"compilation cache off: cannot create {path} ({err})", stacklevel=2)
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE_S)
+    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
+    return path

@@ -433,7 +433,7 @@ class Trainer:
                 mb, mb_carry = inputs
                 grads, info = self._mean(jax.grad(self.loss, has_aux=True)(params, norm, mb, mb_carry))
                 updates, opt_state = self.tx.update(grads, opt_state, params)
-                info["grad_norm"] = optax.global_norm(grads)
+                info["grad_norm"] = optax.tree.norm(grads)
                 return (optax.apply_updates(params, updates), opt_state), info
 
             (params, opt_state), info = jax.lax.scan(minibatch, (params, opt_state), (shuffled, carries))

@@ -434,7 +434,11 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     if previous.get("finished"):
         return previous
     summary = finish(config, run, preset, compiled.trainer, real_seeds(config, state), rows, log)
-    summary.update(compile_seconds=round(compile_seconds, 3), train_seconds=round(run_seconds, 3))
+    summary.update(
+        compile_seconds=round(compile_seconds, 3),
+        train_seconds=round(run_seconds, 3),
+        compile_cache=jax.config.jax_compilation_cache_dir,  # a warm cache shortens compile_seconds
+    )
     if run_seconds > 0:
         summary["env_steps_per_second"] = round(trained / run_seconds, 1)
     run.write_json(SUMMARY, summary)
