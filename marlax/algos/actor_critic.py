@@ -470,8 +470,8 @@ def make(
 
     ``data_axis``/``data_shards``: train one seed data-parallel over that
     ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments.
-    ``reset_slots``, ``seed_axis``: :class:`~marlax.envs.wrappers.VecEnv`'s (``seed_axis``: the
-    name of the ``vmap`` axis the seeds are mapped over, if they are).
+    ``reset_slots``, ``seed_axis``: :class:`~marlax.envs.wrappers.VecEnv`'s ``reset_slots`` (None:
+    its default for the world) and ``sync_axis`` (the ``vmap`` axis the seeds are mapped over).
     """
     assignment = assignment or resolve(config.sharing.scheme, env.spec)
     train_env = build_env(env, assignment)

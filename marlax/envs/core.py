@@ -64,6 +64,9 @@ class EnvSpec:
         episode_limit: steps after which an episode is truncated (0: never).
         shared_reward: whether every agent receives the same reward.
         state_dim: size of ``global_state(state)``, the centralised critic input.
+        terminates: whether an episode can end before its time limit (LBF's
+            last food item, coverage's last tile, a collision); copies of a
+            world that never does, started together, end together.
     """
 
     name: str
@@ -74,6 +77,7 @@ class EnvSpec:
     episode_limit: int
     shared_reward: bool
     state_dim: int
+    terminates: bool = True
 
     @property
     def obs_dim(self) -> int:

@@ -166,22 +166,25 @@ class VecEnv:
 
     Shapes gain a leading ``E`` axis: ``obs [E, N, D]``, ``reward [E, N]``,
     ``terminated/truncated [E]``. Copy ``e`` always restarts from the ``e``-th
-    of ``E`` keys split from the step's reset key, and how much is computed
-    depends on how many copies finished (one ``lax.switch``): none, nothing;
-    at most ``reset_slots`` (default ``E / 16``), only those copies are reset
-    (gathered, reset, scattered back); more, the whole batch is reset and
-    selected where done. All three give the same result; the middle branch is
-    what keeps worlds whose episodes end at scattered times (LBF, coverage)
-    from paying a full batch reset almost every step. ``reset_slots = 0``
-    keeps only the whole-batch reset, so the program holds one copy of the
-    reset (each copy is a few dozen kernels to compile).
+    of ``E`` keys split from the step's reset key. A step where no copy finished
+    resets nothing (a ``cond``); otherwise a ``while_loop`` resets the finished
+    copies: with ``reset_slots = k > 0`` each pass gathers up to ``k`` of them,
+    resets them and scatters them back, so worlds whose episodes end at
+    scattered times (LBF, coverage) pay for a small reset, not a whole batch,
+    at almost every step; with ``reset_slots = 0`` one pass resets the whole
+    batch and keeps it where done, which suits worlds whose copies all end
+    together. Either way the result is the same, and the program holds one copy
+    of the reset (each copy is a few dozen kernels to compile). Default: ``0``
+    for worlds that never end before their time limit (``spec.terminates``
+    false: copies started together end together), else ``E / 16``.
 
     ``sync_axis`` names a ``vmap`` axis (the seeds) over which this batch is
-    mapped. Under ``vmap`` a branch index that differs between the mapped
-    copies turns the ``switch`` into a select that computes every branch at
-    every step; with ``sync_axis`` the copies agree on one branch (the largest
-    any of them needs, ``lax.pmax``), which stays a real branch. Since every
-    branch gives the same result, only the cost changes.
+    mapped. Under ``vmap`` a ``cond`` whose predicate differs between the mapped
+    copies becomes a select that computes the reset at every step; with
+    ``sync_axis`` the copies agree (``lax.pmax``: reset if any of them must),
+    and the ``cond`` stays a real branch. The loop needs no such help: under
+    ``vmap`` it runs as many passes as the copy that needs most, and copies with
+    nothing left to reset keep their values.
     ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
     hold the pre-reset values.
     """
@@ -196,7 +199,9 @@ class VecEnv:
         self.env = env
         self.num_envs = int(num_envs)
         self.spec = env.spec
-        self.reset_slots = max(1, self.num_envs // 16) if reset_slots is None else int(reset_slots)
+        if reset_slots is None:
+            reset_slots = max(1, self.num_envs // 16) if env.spec.terminates else 0
+        self.reset_slots = int(reset_slots)
         self.sync_axis = sync_axis
 
     def reset(self, key: jax.Array):
@@ -208,33 +213,39 @@ class VecEnv:
         obs, state, reward, terminated, truncated, info = jax.vmap(self.env.step)(keys, state, actions)
         done = jnp.logical_or(terminated, truncated)
         info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
+        any_done = jnp.any(done)
+        if self.sync_axis is not None:
+            any_done = jax.lax.pmax(any_done.astype(jnp.int32), self.sync_axis) > 0
+        obs, state = jax.lax.cond(
+            any_done, lambda: self._reset_finished(reset_key, obs, state, done), lambda: (obs, state)
+        )
+        return obs, state, reward, terminated, truncated, info
 
-        # Split inside the branches, so that a step where nothing ends draws no reset keys.
-        def reset_some():
-            # The finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
-            idx = jnp.nonzero(done, size=self.reset_slots, fill_value=self.num_envs)[0]
-            reset_keys = jax.random.split(reset_key, self.num_envs)[jnp.minimum(idx, self.num_envs - 1)]
+    def _reset_finished(self, key: jax.Array, obs: jax.Array, state: Any, done: jax.Array):
+        """``obs [E, N, D]`` and ``state`` with every copy where ``done [E]`` reset."""
+        e = self.num_envs
+        # Split inside the branch, so that a step where nothing ends draws no reset keys.
+        reset_keys = jax.random.split(key, e)
+
+        def reset_all(carry):
+            obs, state, todo = carry
             new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
+            return tree_select(todo, new_obs, obs), tree_select(todo, new_state, state), jnp.zeros_like(todo)
 
-            def put(old: jax.Array, new: jax.Array) -> jax.Array:
+        def reset_some(carry):
+            obs, state, todo = carry
+            # The next finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
+            idx = jnp.nonzero(todo, size=self.reset_slots, fill_value=e)[0]
+            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, e - 1)])
+
+            def put(old: jax.Array, new: Any) -> jax.Array:
                 return old.at[idx].set(new, mode="drop")
 
-            return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state)
+            return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state), put(todo, False)
 
-        def reset_all():
-            new_obs, new_state = jax.vmap(self.env.reset)(jax.random.split(reset_key, self.num_envs))
-            return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
-
-        finished = jnp.sum(done)
-        if self.reset_slots == 0:
-            branch, branches = jnp.minimum(finished, 1), [lambda: (obs, state), reset_all]
-        else:
-            branch = jnp.where(finished == 0, 0, jnp.where(finished <= self.reset_slots, 1, 2))
-            branches = [lambda: (obs, state), reset_some, reset_all]
-        if self.sync_axis is not None:
-            branch = jax.lax.pmax(branch, self.sync_axis)
-        obs, state = jax.lax.switch(branch, branches)
-        return obs, state, reward, terminated, truncated, info
+        body = reset_all if self.reset_slots == 0 else reset_some
+        obs, state, _ = jax.lax.while_loop(lambda carry: jnp.any(carry[2]), body, (obs, state, done))
+        return obs, state
 
     def action_mask(self, state: Any) -> jax.Array:
         return jax.vmap(self.env.action_mask)(state)

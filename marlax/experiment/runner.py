@@ -125,7 +125,7 @@ class Compiled:
 RUN_ONCE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
 
 
-# The name of the vmap axis of seed slots (VecEnv agrees on its reset branch over it).
+# The name of the vmap axis of seed slots (VecEnv agrees over it on whether to reset).
 SEED_AXIS = "seeds"
 
 
@@ -157,15 +157,12 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     slots = config.train.seeds if shards > 1 else seed_slots(config.train.seeds)
     sharding = None if shards > 1 else seed_sharding(slots)
     local = slots if sharding is None else slots // len(sharding.mesh.devices.flat)  # seeds per device
-    # Vmapped seeds agree on the reset branch (VecEnv's sync_axis), so it stays a real branch; they
-    # keep only the whole-batch reset (one copy of the reset to compile). One seed per device runs
-    # unvmapped, with every reset branch.
+    # Vmapped seeds agree on whether to reset (VecEnv's sync_axis), so the reset stays a real branch.
     trainer = algos.make(
         config,
         env,
         data_axis="env" if shards > 1 else None,
         data_shards=shards,
-        reset_slots=None if local == 1 else 0,
         seed_axis=None if local == 1 else SEED_AXIS,
     )
     if chunk_updates is not None:

@@ -78,6 +78,8 @@ def check_env(env: MultiAgentEnv, num_steps: int | None = None, batch: int = 3) 
     obs_t, reward_t, term_t, trunc_t, final_t = traj_a
     assert np.all(np.isfinite(obs_t)) and np.all(np.isfinite(reward_t)) and np.all(np.isfinite(final_t))
     assert not np.any(np.asarray(term_t) & np.asarray(trunc_t)), "a step is terminated or truncated, not both"
+    if not spec.terminates:  # such worlds end by their time limit only (VecEnv relies on it)
+        assert not np.any(np.asarray(term_t)), "spec.terminates is False, yet an episode terminated"
     if spec.episode_limit:
         assert np.any(np.asarray(term_t) | np.asarray(trunc_t)), "episodes must end within the limit"
         # After an episode ends the next observation starts a fresh episode.

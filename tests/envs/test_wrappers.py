@@ -115,7 +115,7 @@ def test_vec_env_partial_and_whole_batch_resets_agree():
 
     whole = trajectory(0)  # no slots: every step with an ending resets the whole batch
     counts = set(np.asarray(whole[2]).tolist())
-    assert 1 in counts and max(counts) > 2  # both the partial and the whole-batch branch are exercised below
+    assert 1 in counts and max(counts) > 2  # below, copies end alone and more than 2 at once (several passes)
     for slots in (1, 2, batch):
         other = trajectory(slots)
         for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(other), strict=True):
@@ -135,9 +135,19 @@ def primitives(jaxpr) -> set[str]:
     return names
 
 
+def test_vec_env_default_reset_slots_follow_the_world():
+    """Copies of a world that only ends by its time limit end together: one whole-batch pass; a world
+    that terminates early resets ``E / 16`` copies per pass."""
+    assert not marlax.make("simple_spread-v3").spec.terminates
+    assert VecEnv(marlax.make("simple_spread-v3"), 64).reset_slots == 0
+    assert marlax.make("lbf-v0").spec.terminates
+    assert VecEnv(marlax.make("lbf-v0"), 64).reset_slots == 4
+    assert VecEnv(marlax.make("lbf-v0"), 8).reset_slots == 1
+
+
 def test_vec_env_vmapped_copies_agree_on_a_real_reset_branch():
     """Under ``vmap`` with ``sync_axis`` the reset stays a real branch (a ``cond``, not a select that
-    computes every branch) and every mapped copy gets the same result as on its own."""
+    computes the reset at every step) and every mapped copy gets the same result as on its own."""
     env = marlax.make("lbf-v0", size=4, num_food=1, max_food_level=1, max_steps=10)
     seeds, batch = 3, 8
 

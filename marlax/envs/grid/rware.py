@@ -358,6 +358,7 @@ class Warehouse(MultiAgentEnv):
             episode_limit=max_steps,
             shared_reward=reward_type == "global" and num_colours == 1,
             state_dim=state_dim,
+            terminates=False,
         )
 
     def reset(self, key: jax.Array):

@@ -101,6 +101,7 @@ class BlindSpread(ParticleWorld):
             episode_limit=self.max_cycles,
             shared_reward=False,
             state_dim=4 * n + 2 * k,
+            terminates=False,
         )
 
     def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, jax.Array]]:

@@ -88,6 +88,7 @@ class SimpleSpread(ParticleWorld):
             episode_limit=self.max_cycles,
             shared_reward=False,
             state_dim=obs_size * n,
+            terminates=False,
         )
 
     def observe(self, state: ParticleState) -> jax.Array:

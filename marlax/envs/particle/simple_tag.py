@@ -104,6 +104,7 @@ class SimpleTag(ParticleWorld):
             episode_limit=self.max_cycles,
             shared_reward=False,
             state_dim=sum(self.obs_sizes),
+            terminates=False,
         )
 
     def observe(self, state: ParticleState) -> jax.Array:
