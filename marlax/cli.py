@@ -189,14 +189,21 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         typer.echo("aborted", err=True)
         return 130
-    except Exception as err:  # click usage errors
-        import click
-
-        if isinstance(err, click.ClickException):
-            err.show()
-            return 2
-        raise
+    except Exception as err:
+        if not _is_usage_error(err):
+            raise
+        typer.echo(f"error: {err.format_message()} (see `marlax --help`)", err=True)  # type: ignore[attr-defined]
+        return 2
     return 0
+
+
+def _is_usage_error(err: BaseException) -> bool:
+    """Whether ``err`` is a command-line usage error (an unknown option, a missing argument).
+
+    Found by class name because typer raised ``click``'s exceptions until 0.28 and raises those of
+    its own vendored copy (``typer._click``) from 0.29, which no longer depends on ``click``.
+    """
+    return any(cls.__name__ == "ClickException" for cls in type(err).__mro__)
 
 
 if __name__ == "__main__":

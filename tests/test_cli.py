@@ -36,6 +36,10 @@ def test_envs_and_presets_list(capsys):
         (["train", "--seeds", "-1"], "train.seeds must be >= 1"),
         (["eval", "/nonexistent/run"], "does not exist"),
         (["envs", "--options", "nope-v0"], "unknown environment"),
+        (["train", "--bogus"], "No such option: --bogus"),
+        (["train", "--seeds", "two"], "Invalid value for '--seeds'"),
+        (["eval"], "Missing argument"),
+        (["nosuch"], "No such command"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(capsys, args, message):
@@ -78,3 +82,24 @@ def test_train_eval_render_resume(capsys, tmp_path):
     assert code == 0 and (run / "metrics.csv").read_text() == metrics
     code, _, err = run_cli(capsys, "train", "--run-dir", str(run), *sets(TINY))
     assert code == 2 and "already holds a run" in err
+
+
+def test_a_run_that_does_not_fit_its_config_is_a_one_line_error(capsys, tmp_path):
+    """A checkpoint written for other shapes (another config, an older marlax) and a config.yaml that
+    is not YAML are refused in one line, with exit code 2, and leave the run as it was."""
+    run = tmp_path / "run"
+    code, out, _ = run_cli(capsys, "train", "--run-dir", str(run), "--seeds", "1", "--quiet", *sets(TINY))
+    assert code == 0, out
+    config = run / "config.yaml"
+    text = config.read_text()
+    assert "- 16\n" in text
+    config.write_text(text.replace("- 16\n", "- 8\n", 1))  # the actor's width, as if edited
+    checkpoints = sorted(p.name for p in (run / "checkpoints").iterdir())
+    for command in ("eval", "train"):
+        code, _, err = run_cli(capsys, command, str(run))
+        assert code == 2 and "does not fit this run's config" in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == checkpoints
+    config.write_text("network: [\n")
+    code, _, err = run_cli(capsys, "eval", str(run))
+    assert code == 2 and "is not valid YAML" in err

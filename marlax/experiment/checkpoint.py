@@ -8,6 +8,8 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
+from marlax.errors import MarlaxError
+
 
 class Checkpoints:
     """Save and restore the batched :class:`~marlax.algos.RunnerState` of a run.
@@ -17,8 +19,11 @@ class Checkpoints:
     """
 
     def __init__(self, folder: pathlib.Path, keep: int = 2):
+        self.folder = folder
         self.manager = ocp.CheckpointManager(
-            folder.absolute(), options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True)
+            folder.absolute(),
+            options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True),
+            item_handlers=ocp.StandardCheckpointHandler(),  # also reads a checkpoint's array metadata
         )
 
     def latest(self) -> int | None:
@@ -30,9 +35,40 @@ class Checkpoints:
         self.manager.wait_until_finished()
 
     def restore(self, update: int, like: Any) -> Any:
-        """Restore the checkpoint at ``update`` into the structure (and shardings) of ``like``."""
+        """Restore the checkpoint at ``update`` into the structure (and shardings) of ``like``.
+
+        Raises :class:`MarlaxError` naming the first array that differs when the checkpoint was
+        written for another layout (another config, or an older marlax), before reading any data.
+        """
+        stored = _layout(self.manager.item_metadata(update))
+        wanted = _layout(like)
+        if stored != wanted:
+            name = next(k for k in sorted(stored.keys() | wanted.keys()) if stored.get(k) != wanted.get(k))
+            raise MarlaxError(
+                f"checkpoint {update} in {str(self.folder)!r} does not fit this run's config: {name} is "
+                f"{_describe(stored.get(name))} there, {_describe(wanted.get(name))} here (saved by another "
+                "config or an older marlax)"
+            )
         abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
         return self.manager.restore(update, args=ocp.args.StandardRestore(abstract))
 
     def close(self) -> None:
         self.manager.close()
+
+
+def _layout(tree: Any) -> dict[str, tuple[tuple[int, ...], str]]:
+    """``{"a/b/c": (shape, dtype)}`` of every array in ``tree`` (a state, or orbax's metadata of one:
+    field, key and index names are read alike)."""
+
+    def name(entry: Any) -> str:
+        for attr in ("name", "key", "idx"):
+            if hasattr(entry, attr):
+                return str(getattr(entry, attr))
+        return str(entry)
+
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {"/".join(name(e) for e in path): (tuple(x.shape), str(x.dtype)) for path, x in leaves}
+
+
+def _describe(entry: tuple[tuple[int, ...], str] | None) -> str:
+    return "absent" if entry is None else f"{entry[1]}{list(entry[0])}"

@@ -101,7 +101,12 @@ class RunDir:
 
     def config(self) -> dict[str, Any]:
         self.require_run()
-        data = yaml.safe_load((self.path / CONFIG).read_text())
+        try:
+            data = yaml.safe_load((self.path / CONFIG).read_text())
+        except yaml.YAMLError as err:
+            where = getattr(err, "problem_mark", None)
+            line = f" (line {where.line + 1})" if where is not None else ""
+            raise MarlaxError(f"{self.path / CONFIG} is not valid YAML{line}") from None
         if not isinstance(data, dict):
             raise MarlaxError(f"{self.path / CONFIG} is not a valid config")
         return data
