@@ -40,6 +40,7 @@ def test_envs_and_presets_list(capsys):
         (["train", "--seeds", "two"], "Invalid value for '--seeds'"),
         (["eval"], "Missing argument"),
         (["nosuch"], "No such command"),
+        (["train", "--run-dir", "/proc/marlax-run"], "cannot create the run directory"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(capsys, args, message):

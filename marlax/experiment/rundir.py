@@ -97,7 +97,13 @@ class RunDir:
         """Start a new run here; refuses a folder that already holds files."""
         if self.path.exists() and any(self.path.iterdir()):
             raise MarlaxError(f"{str(self.path)!r} exists and is not empty; choose another --run-dir")
-        atomic_write(self.path / CONFIG, yaml.safe_dump(dict(config), sort_keys=False))
+        try:
+            atomic_write(self.path / CONFIG, yaml.safe_dump(dict(config), sort_keys=False))
+        except OSError as err:
+            raise MarlaxError(
+                f"cannot create the run directory {str(self.path)!r} ({err.strerror or err}); choose another "
+                "--run-dir"
+            ) from None
 
     def config(self) -> dict[str, Any]:
         self.require_run()
