@@ -168,12 +168,12 @@ class VecEnv:
     ``terminated/truncated [E]``. Copy ``e`` always restarts from the ``e``-th
     of ``E`` keys split from the step's reset key. A step where no copy finished
     resets nothing (a ``cond``); otherwise a ``while_loop`` resets the finished
-    copies: with ``reset_slots = k > 0`` each pass gathers up to ``k`` of them,
-    resets them and scatters them back, so worlds whose episodes end at
+    copies, ``reset_slots = k`` per pass: each pass gathers up to ``k`` of
+    them, resets them and scatters them back, so worlds whose episodes end at
     scattered times (LBF, coverage) pay for a small reset, not a whole batch,
-    at almost every step; with ``reset_slots = 0`` one pass resets the whole
-    batch and keeps it where done, which suits worlds whose copies all end
-    together. Either way the result is the same, and the program holds one copy
+    at almost every step. With ``reset_slots = 0`` there is no loop: the whole
+    batch is reset and kept where done, which suits worlds whose copies all
+    end together. Either way the result is the same, and the program holds one copy
     of the reset (each copy is a few dozen kernels to compile). Default: ``0``
     for worlds that never end before their time limit (``spec.terminates``
     false: copies started together end together), else ``E / 16``.
@@ -227,10 +227,9 @@ class VecEnv:
         # Split inside the branch, so that a step where nothing ends draws no reset keys.
         reset_keys = jax.random.split(key, e)
 
-        def reset_all(carry):
-            obs, state, todo = carry
+        if self.reset_slots == 0:  # one whole-batch reset, kept where done
             new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
-            return tree_select(todo, new_obs, obs), tree_select(todo, new_state, state), jnp.zeros_like(todo)
+            return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
 
         def reset_some(carry):
             obs, state, todo = carry
@@ -243,8 +242,7 @@ class VecEnv:
 
             return put(obs, new_obs), jax.tree_util.tree_map(put, state, new_state), put(todo, False)
 
-        body = reset_all if self.reset_slots == 0 else reset_some
-        obs, state, _ = jax.lax.while_loop(lambda carry: jnp.any(carry[2]), body, (obs, state, done))
+        obs, state, _ = jax.lax.while_loop(lambda carry: jnp.any(carry[2]), reset_some, (obs, state, done))
         return obs, state
 
     def action_mask(self, state: Any) -> jax.Array:
