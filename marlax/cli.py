@@ -23,11 +23,12 @@ app = typer.Typer(
 
 
 def _config_help() -> str:
-    from marlax.experiment.config import describe
+    from marlax.experiment.config import sections
 
-    lines = ["Config fields (set any with --set KEY=VALUE):", ""]
-    lines += [f"  {key} = {default}: {text}" for key, default, text in describe()]
-    lines += ["  env.options.NAME = ...: any option of the environment (see `marlax envs --options ID`)"]
+    lines = ["Config fields (set any with --set KEY=VALUE):"]
+    for title, rows in sections():
+        lines += ["", f"{title}:"] + [f"  {key} = {default}: {text}" for key, default, text in rows]
+    lines += ["", "  env.options.NAME = ...: any option of the environment (see `marlax envs --options ID`)"]
     return "\n\n".join(["\b\n" + "\n".join(lines)])
 
 
@@ -96,14 +97,14 @@ def eval_(
 
     hostflags.use_compile_cache()
 
+    from marlax import policy
     from marlax.experiment import runner
-    from marlax.experiment.rundir import RunDir
 
-    config, _, compiled, state = runner.load_run(RunDir(run_dir))
+    loaded = policy.load(run_dir)
     mode = "greedy" if greedy else "sample"
     out = {}
     for m in (mode, "random"):
-        res = runner.evaluate(config, compiled.trainer, state.params, episodes, m)
+        res = runner.evaluate_policy(loaded.config, loaded.env, loaded.policy, loaded.params, episodes, m)
         per_seed = res["return"].mean(axis=1)
         out[m] = {
             "return_mean": float(per_seed.mean()),
@@ -122,15 +123,19 @@ def render(
 ) -> None:
     """Render one episode of a trained policy (final frame PNG, or a GIF with --gif)."""
     hostflags.use_compile_cache()
+    from marlax import policy
     from marlax.analysis.render import render_episode
-    from marlax.experiment import runner
     from marlax.experiment.rundir import RunDir
 
     run = RunDir(run_dir)
-    config, _, compiled, state = runner.load_run(run)
-    if seed_index >= config.train.seeds:
-        raise_error(f"--seed-index {seed_index} is out of range; the run has {config.train.seeds} seeds")
-    path = render_episode(compiled.trainer, state.params, seed_index, run.videos, gif=gif, greedy=greedy)
+    loaded = policy.load(run.path)
+    if seed_index >= loaded.config.train.seeds:
+        raise_error(
+            f"--seed-index {seed_index} is out of range; the run has {loaded.config.train.seeds} seeds"
+        )
+    path = render_episode(
+        loaded.env, loaded.policy, loaded.params, seed_index, run.videos, gif=gif, greedy=greedy
+    )
     typer.echo(f"wrote {path}")
 
 

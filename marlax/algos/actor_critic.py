@@ -1,29 +1,28 @@
 """On-policy actor-critic learners: PPO and A2C, with independent or centralised critics.
 
-One implementation serves four algorithms, chosen by two flags of
-:class:`~marlax.experiment.config.AlgoConfig`:
+One implementation serves four algorithms, registered as two learners
+(``algo.name``) with a critic flag:
 
-* ``name="ppo"``: clipped surrogate objective, GAE(lambda), ``update_epochs``
-  passes over ``num_minibatches`` minibatches, clipped value loss (as in the
-  PPO and MAPPO papers and JaxMARL's IPPO).
-* ``name="a2c"``: the A2C of the SePS paper: n-step returns (``num_steps`` = n,
-  i.e. GAE with lambda = 1 over the rollout), one gradient step per batch,
-  entropy regularisation, Adam. ``clip_eps``, ``gae_lambda``,
-  ``update_epochs``, ``num_minibatches`` and ``normalize_advantages`` are
-  ignored.
+* ``ppo`` (:class:`PPOConfig`): clipped surrogate objective, GAE(lambda),
+  ``update_epochs`` passes over ``num_minibatches`` minibatches, clipped value
+  loss (as in the PPO and MAPPO papers and JaxMARL's IPPO).
+* ``a2c`` (:class:`A2CConfig`): the A2C of the SePS paper: n-step returns
+  (``num_steps`` = n, i.e. GAE with lambda = 1 over the rollout), one gradient
+  step per batch, entropy regularisation, Adam. Its section has no PPO fields.
 * ``critic="independent"``: each agent's critic sees its own observation
   (IPPO / IA2C); ``critic="centralised"``: it sees the global state and a
   one-hot agent id (MAPPO / MAA2C).
 
 Both bootstrap on truncation (from ``V(final observation)``) and not on
-termination. The whole training state is one :class:`RunnerState`; ``init``
-and ``update_chunk`` are pure and can be ``jit``-ed and ``vmap``-ped over seeds.
+termination. The whole training state is one :class:`ActorCriticState`;
+``init`` and ``update_chunk`` are pure and can be ``jit``-ed and ``vmap``-ped
+over seeds.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
@@ -31,10 +30,122 @@ import optax
 from flax import struct
 from jax.flatten_util import ravel_pytree
 
-from marlax.envs.core import Box, MultiAgentEnv
-from marlax.envs.wrappers import AgentId, EpisodeStats, VecEnv
-from marlax.networks.policy import Policy, PolicyConfig
+from marlax import backend
+from marlax.algos.base import Placement, scan_updates
+from marlax.envs.core import Box, Entities, MultiAgentEnv
+from marlax.envs.wrappers import EpisodeStats, VecEnv
+from marlax.fields import check, doc
+from marlax.networks import policy as policies
+from marlax.networks.policy import Policy
+from marlax.registry import LEARNERS
 from marlax.sharing.assignment import Assignment, resolve
+
+
+@dataclasses.dataclass(frozen=True)
+class ActorCriticConfig:
+    """Fields both actor-critic learners have."""
+
+    name: str = doc("", "learner (see `marlax train --help` for every learner's section)")
+    critic: Literal["independent", "centralised"] = doc(
+        "independent", "critic input: each agent's observation (IPPO/IA2C) or the global state (MAPPO/MAA2C)"
+    )
+    num_envs: int = doc(16, "parallel environments per seed")
+    num_steps: int = doc(128, "steps per environment per update (the n of A2C's n-step returns)")
+    lr: float = doc(2.5e-4, "Adam learning rate")
+    adam_eps: float = doc(1e-5, "Adam epsilon")
+    anneal_lr: bool = doc(True, "anneal the learning rate linearly to zero over training")
+    gamma: float = doc(0.99, "discount factor")
+    ent_coef: float = doc(0.01, "entropy bonus coefficient")
+    vf_coef: float = doc(0.5, "value loss coefficient")
+    max_grad_norm: float = doc(0.5, "global gradient-norm clip")
+    normalize_values: bool = doc(False, "learn values of running-normalised returns (MAPPO's value norm)")
+
+    def __post_init__(self) -> None:
+        check(self.num_envs >= 1, f"algo.num_envs must be >= 1, got {self.num_envs}")
+        check(self.num_steps >= 1, f"algo.num_steps must be >= 1, got {self.num_steps}")
+        check(self.lr > 0, f"algo.lr must be > 0, got {self.lr}")
+        check(self.adam_eps > 0, f"algo.adam_eps must be > 0, got {self.adam_eps}")
+        check(0.0 <= self.gamma <= 1.0, f"algo.gamma must be in [0, 1], got {self.gamma}")
+        check(self.ent_coef >= 0, f"algo.ent_coef must be >= 0, got {self.ent_coef}")
+        check(self.vf_coef >= 0, f"algo.vf_coef must be >= 0, got {self.vf_coef}")
+        check(self.max_grad_norm > 0, f"algo.max_grad_norm must be > 0, got {self.max_grad_norm}")
+
+    @property
+    def batch_steps(self) -> int:
+        """Environment steps collected per update (``num_envs * num_steps``)."""
+        return self.num_envs * self.num_steps
+
+    @property
+    def lam(self) -> float:
+        """The lambda of the advantage estimate."""
+        return 1.0
+
+    @property
+    def epochs(self) -> int:
+        """Passes over each batch."""
+        return 1
+
+    @property
+    def minibatches(self) -> int:
+        """Minibatches per pass."""
+        return 1
+
+    def check_with(self, config: Any) -> None:
+        """A recurrent actor trained through time needs whole environments per minibatch."""
+        check(
+            not config.sequence_minibatches or self.num_envs % self.minibatches == 0,
+            f"a recurrent actor (network.actor_gru) learns from whole rollouts: algo.num_envs "
+            f"({self.num_envs}) must be divisible by algo.num_minibatches ({self.minibatches})",
+        )
+
+    def splits_over(self, shards: int, config: Any) -> bool:
+        """Whether every shard can take ``num_envs / shards`` environments and whole minibatches."""
+        local = self.num_envs // shards
+        units = local if config.sequence_minibatches else local * self.num_steps  # minibatch units
+        return self.num_envs % shards == 0 and units % self.minibatches == 0
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig(ActorCriticConfig):
+    """PPO: clipped surrogate objective, GAE, several epochs of minibatches."""
+
+    name: str = doc("ppo", "learner (see `marlax train --help` for every learner's section)")
+    gae_lambda: float = doc(0.95, "GAE lambda")
+    clip_eps: float = doc(0.2, "ratio clipping epsilon (also clips the value update)")
+    update_epochs: int = doc(4, "epochs over each batch")
+    num_minibatches: int = doc(4, "minibatches per epoch")
+    normalize_advantages: bool = doc(True, "standardise advantages within each minibatch")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check(0.0 <= self.gae_lambda <= 1.0, f"algo.gae_lambda must be in [0, 1], got {self.gae_lambda}")
+        check(self.clip_eps > 0, f"algo.clip_eps must be > 0, got {self.clip_eps}")
+        check(self.update_epochs >= 1, f"algo.update_epochs must be >= 1, got {self.update_epochs}")
+        check(self.num_minibatches >= 1, f"algo.num_minibatches must be >= 1, got {self.num_minibatches}")
+        check(
+            (self.num_envs * self.num_steps) % self.num_minibatches == 0,
+            f"algo.num_envs * algo.num_steps ({self.num_envs * self.num_steps}) must be divisible by "
+            f"algo.num_minibatches ({self.num_minibatches})",
+        )
+
+    @property
+    def lam(self) -> float:
+        return self.gae_lambda
+
+    @property
+    def epochs(self) -> int:
+        return self.update_epochs
+
+    @property
+    def minibatches(self) -> int:
+        return self.num_minibatches
+
+
+@dataclasses.dataclass(frozen=True)
+class A2CConfig(ActorCriticConfig):
+    """A2C: n-step returns (GAE with lambda = 1), one gradient step per batch."""
+
+    name: str = doc("a2c", "learner (see `marlax train --help` for every learner's section)")
 
 
 def random_permutation(key: jax.Array, n: int) -> jax.Array:
@@ -45,8 +156,11 @@ def random_permutation(key: jax.Array, n: int) -> jax.Array:
     operand several times faster than the key-value sort of ``argsort`` (2048
     elements: 0.10 ms against 0.85 ms); indices whose random bits tie keep their
     order, which for ``n = 2048`` (21 random bits) concerns one pair per shuffle
-    on average.
+    on average. Other backends, where that was not measured, use
+    ``jax.random.permutation``.
     """
+    if not backend.on_cpu():
+        return jax.random.permutation(key, n).astype(jnp.int32)
     index_bits = max(1, (n - 1).bit_length())
     if index_bits > 24:
         raise ValueError(f"random_permutation: n = {n} needs more than 24 index bits")
@@ -87,7 +201,7 @@ class ValueNorm:
 
 
 @struct.dataclass
-class RunnerState:
+class ActorCriticState:
     """Everything training needs; checkpointing it is resuming it.
 
     Attributes:
@@ -132,6 +246,8 @@ class Batch:
     episode_end: jax.Array
     first: jax.Array
     carry: jax.Array  # [T, E, N, H]: the actor state each step started from (H = 0 when feed-forward)
+    entities: Entities | None = None  # [T, E, ...] for networks that read the world's entities
+    final_entities: Entities | None = None
 
 
 @struct.dataclass
@@ -140,6 +256,7 @@ class Sample:
     ``[T, M, N, ...]`` in a minibatch of whole rollouts (recurrent actor).
 
     ``critic_in`` is None for an independent critic, which reads ``obs``;
+    ``entities`` is None unless the network reads the world's entities;
     ``first`` (``[T, M]``, or ``[M]`` with ``carry``) is None for a feed-forward
     actor; ``carry`` (``[M, N, H]``) is the stored actor state of each step when a
     recurrent actor learns one step at a time (``network.gru_bptt = false``).
@@ -155,28 +272,16 @@ class Sample:
     target: jax.Array
     first: jax.Array | None = None
     carry: jax.Array | None = None
+    entities: Entities | None = None
 
 
-def build_env(env: MultiAgentEnv, assignment: Assignment) -> MultiAgentEnv:
-    """The training view of ``env``: agent ids if the scheme asks for them, episode statistics."""
-    if assignment.agent_id:
-        env = AgentId(env)
-    return EpisodeStats(env)
-
-
-def critic_input(obs: jax.Array, global_state: jax.Array, centralised: bool) -> jax.Array:
-    """``[..., N, C]``: the observation, or the global state ``[..., S]`` with a one-hot id."""
-    if not centralised:
-        return obs
-    n = obs.shape[-2]
-    state = jnp.broadcast_to(global_state[..., None, :], (*obs.shape[:-1], global_state.shape[-1]))
-    ids = jnp.broadcast_to(jnp.eye(n, dtype=obs.dtype), (*obs.shape[:-1], n))
-    return jnp.concatenate([state, ids], axis=-1)
+METRICS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
 
 
 @dataclasses.dataclass
-class Trainer:
-    """Pure ``init`` and ``update_chunk`` for one seed (vmap over seeds outside)."""
+class ActorCritic:
+    """Pure ``init`` and ``update_chunk`` for one seed (vmap over seeds outside); a
+    :class:`~marlax.algos.base.Learner`."""
 
     config: Any
     env: MultiAgentEnv
@@ -186,12 +291,20 @@ class Trainer:
     chunk_updates: int
     data_axis: str | None = None
     data_shards: int = 1
-    # Jitted functions built on this trainer (evaluation, say), so repeated calls reuse them.
-    compiled_cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    metric_names: tuple[str, ...] = (*METRICS, "episode_return", "episodes", "reward", "env_steps")
+    finite_metrics: tuple[str, ...] = ("policy_loss", "value_loss", "entropy", "grad_norm")
+
+    @property
+    def algo(self) -> ActorCriticConfig:
+        return self.config.algo
 
     @property
     def centralised(self) -> bool:
-        return self.config.algo.critic == "centralised"
+        return self.policy.centralised
+
+    @property
+    def ppo(self) -> bool:
+        return isinstance(self.algo, PPOConfig)
 
     def _local(self, key: jax.Array) -> jax.Array:
         """A key of this data-parallel shard's own (the key itself when not data-parallel)."""
@@ -209,13 +322,13 @@ class Trainer:
         flat, unravel = ravel_pytree(tree)
         return unravel(jax.lax.pmean(flat, self.data_axis))
 
-    def init(self, key: jax.Array) -> RunnerState:
+    def init(self, key: jax.Array) -> ActorCriticState:
         """Fresh parameters, optimiser and environments for one seed (this shard's environments)."""
         param_key, env_key, key = jax.random.split(key, 3)
         params = self.policy.init(param_key)
         obs, env_state = self.vec.reset(self._local(env_key))
         num_envs = obs.shape[0]
-        return RunnerState(
+        return ActorCriticState(
             params,
             self.tx.init(params),
             env_state,
@@ -228,59 +341,46 @@ class Trainer:
         )
 
     def update_chunk(
-        self, runner: RunnerState, active: jax.Array | None = None
-    ) -> tuple[RunnerState, dict[str, jax.Array]]:
-        """``chunk_updates`` updates in one ``lax.scan``; metrics are ``[U]`` per name.
+        self, runner: ActorCriticState, active: jax.Array | None = None
+    ) -> tuple[ActorCriticState, dict[str, jax.Array]]:
+        """``chunk_updates`` updates in one ``lax.scan`` (see :func:`~marlax.algos.base.scan_updates`)."""
+        return scan_updates(self.update, runner, active, self.chunk_updates)
 
-        ``active`` (``[]`` int32, the same for every seed): only the first
-        ``active`` updates run, the rest leave the state as it is and report
-        zero metrics. The last, shorter chunk of a run thus reuses the compiled
-        program instead of compiling another; the predicate is not batched over
-        seeds, so the skipped updates cost nothing even under ``vmap``.
-        """
-        if active is None:
-            return jax.lax.scan(lambda r, _: self.update(r), runner, None, length=self.chunk_updates)
-        # Wrapped in jit so that the branch below reuses the trace that finding the output shapes made
-        # (tracing the update is a sizeable part of compiling the chunk).
-        update = jax.jit(self.update)
-        shapes = jax.eval_shape(update, runner)[1]
+    def _values(
+        self, critic_params: Any, critic_in: jax.Array, norm: ValueNorm, entities: Entities | None = None
+    ) -> jax.Array:
+        raw = self.policy.value(critic_params, critic_in, entities)
+        return norm.denormalize(raw) if self.algo.normalize_values else raw
 
-        def skip(r: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
-            return r, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
-
-        def body(r: RunnerState, i: jax.Array) -> tuple[RunnerState, dict[str, jax.Array]]:
-            return jax.lax.cond(i < active, update, skip, r)
-
-        return jax.lax.scan(body, runner, jnp.arange(self.chunk_updates))
-
-    def _values(self, critic_params: Any, critic_in: jax.Array, norm: ValueNorm) -> jax.Array:
-        raw = self.policy.value(critic_params, critic_in)
-        return norm.denormalize(raw) if self.config.algo.normalize_values else raw
-
-    def _carry(self, runner: RunnerState) -> jax.Array:
+    def _carry(self, runner: ActorCriticState) -> jax.Array:
         """The actor state ``[E, N, H]`` (an empty ``H = 0`` one for a feed-forward actor)."""
         if runner.carry is not None:
             return runner.carry
         return self.policy.initial_carry((runner.obs.shape[0],))
 
-    def rollout(self, runner: RunnerState, key: jax.Array) -> tuple[RunnerState, Batch]:
+    def _entities(self, env_state: Any) -> Entities | None:
+        return self.vec.entities(env_state) if self.policy.needs_entities else None
+
+    def rollout(self, runner: ActorCriticState, key: jax.Array) -> tuple[ActorCriticState, Batch]:
         """Collect ``num_steps`` steps from the environments, sampling with ``key``."""
         params = runner.params
         space = self.env.spec.action_spaces[0]
+        policy = self.policy
 
         def step(carry, inputs):
             obs, env_state, actor_carry, first = carry
             noise, step_key = inputs
             mask = self.vec.action_mask(env_state)
-            cin = critic_input(obs, self.vec.global_state(env_state), self.centralised)
+            entities = self._entities(env_state)
+            cin = policy.critic_input(obs, self.vec.global_state(env_state))
             start_carry = actor_carry
-            out, log_std, actor_carry = self.policy.step(params["actor"], obs, actor_carry, first)
-            action, log_prob = self.policy.sample_with_noise(out, log_std, mask, noise)
+            out, log_std, actor_carry = policy.step(params["actor"], obs, actor_carry, first, entities)
+            action, log_prob = policy.sample_with_noise(out, log_std, mask, noise)
             env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
             next_obs, env_state, reward, terminated, truncated, info = self.vec.step(
                 step_key, env_state, env_action
             )
-            final_cin = critic_input(info["final_obs"], info["final_global_state"], self.centralised)
+            final_cin = policy.critic_input(info["final_obs"], info["final_global_state"])
             transition = Batch(
                 obs,
                 cin,
@@ -296,31 +396,35 @@ class Trainer:
                 info["episode_end"],
                 first,
                 start_carry,
+                entities,
+                info.get("final_entities"),
             )
             next_first = jnp.logical_or(terminated, truncated)  # auto-reset: next_obs opens an episode
             return (next_obs, env_state, actor_carry, next_first), transition
 
         # Every step's random numbers, drawn before the loop (see Policy.sampling_noise).
-        steps = self.config.algo.num_steps
+        steps = self.algo.num_steps
         noise_key, env_key = jax.random.split(key)
-        noise = self.policy.sampling_noise(noise_key, (steps, runner.obs.shape[0]))  # [T, E, N, A]
+        noise = policy.sampling_noise(noise_key, (steps, runner.obs.shape[0]))  # [T, E, N, A]
         start = (runner.obs, runner.env_state, self._carry(runner), runner.first)
         (obs, env_state, actor_carry, first), batch = jax.lax.scan(
             step, start, (noise, jax.random.split(env_key, steps))
         )
-        actor_carry = actor_carry if self.policy.recurrent else None
+        actor_carry = actor_carry if policy.recurrent else None
         # The critic does not act, so its values of the whole rollout come from one batched call
         # (one large matmul per layer) instead of T small ones inside the loop.
-        batch = batch.replace(value=self._values(params["critic"], batch.critic_in, runner.value_norm))
+        values = self._values(params["critic"], batch.critic_in, runner.value_norm, batch.entities)
+        batch = batch.replace(value=values)
         return runner.replace(obs=obs, env_state=env_state, carry=actor_carry, first=first), batch
 
-    def advantages(self, runner: RunnerState, batch: Batch) -> tuple[jax.Array, jax.Array]:
+    def advantages(self, runner: ActorCriticState, batch: Batch) -> tuple[jax.Array, jax.Array]:
         """GAE advantages and value targets ``[T, E, N]``, bootstrapping on truncation only."""
-        algo = self.config.algo
-        lam = 1.0 if algo.name == "a2c" else algo.gae_lambda
-        last_cin = critic_input(runner.obs, self.vec.global_state(runner.env_state), self.centralised)
-        last_value = self._values(runner.params["critic"], last_cin, runner.value_norm)
-        final_value = self._values(runner.params["critic"], batch.final_critic_in, runner.value_norm)
+        algo = self.algo
+        lam = algo.lam
+        last_cin = self.policy.critic_input(runner.obs, self.vec.global_state(runner.env_state))
+        critic = runner.params["critic"]
+        last_value = self._values(critic, last_cin, runner.value_norm, self._entities(runner.env_state))
+        final_value = self._values(critic, batch.final_critic_in, runner.value_norm, batch.final_entities)
         next_value = jnp.concatenate([batch.value[1:], last_value[None]], axis=0)
         done = jnp.logical_or(batch.terminated, batch.truncated)[..., None]
         bootstrap = jnp.where(batch.terminated[..., None], 0.0, final_value)
@@ -340,21 +444,23 @@ class Trainer:
     def loss(self, params, norm: ValueNorm, mb: Sample, carry: jax.Array | None = None):
         """Policy, value and entropy loss on a minibatch ``[M, N, ...]``, or on whole
         rollouts ``[T, M, N, ...]`` replayed from their starting actor state ``carry [M, N, H]``."""
-        algo = self.config.algo
+        algo = self.algo
+        policy = self.policy
         adv, target = mb.advantage, mb.target
         if mb.first is None:
-            out, log_std = self.policy.action_params(params["actor"], mb.obs)
+            out, log_std = policy.action_params(params["actor"], mb.obs, mb.entities)
         elif mb.carry is not None:  # one step from the stored state
-            out, log_std, _ = self.policy.step(params["actor"], mb.obs, mb.carry, mb.first)
+            out, log_std, _ = policy.step(params["actor"], mb.obs, mb.carry, mb.first, mb.entities)
         else:
-            out, log_std = self.policy.sequence_params(params["actor"], mb.obs, carry, mb.first)
-        log_prob, entropy = self.policy.log_prob_entropy(out, log_std, mb.mask, mb.action)
+            out, log_std = policy.sequence_params(params["actor"], mb.obs, carry, mb.first, mb.entities)
+        log_prob, entropy = policy.log_prob_entropy(out, log_std, mb.mask, action=mb.action)
         entropy = entropy.mean()
-        value = self.policy.value(params["critic"], mb.obs if mb.critic_in is None else mb.critic_in)
+        critic_in = policy.critic_input(mb.obs) if mb.critic_in is None else mb.critic_in
+        value = policy.value(params["critic"], critic_in, mb.entities)
         old_value = mb.value
         if algo.normalize_values:
             target, old_value = norm.normalize(target), norm.normalize(old_value)
-        if algo.name == "ppo":
+        if self.ppo:
             if algo.normalize_advantages:
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             ratio = jnp.exp(log_prob - mb.log_prob)
@@ -375,7 +481,7 @@ class Trainer:
             "approx_kl": approx_kl,
         }
 
-    def update(self, runner: RunnerState) -> tuple[RunnerState, dict[str, jax.Array]]:
+    def update(self, runner: ActorCriticState) -> tuple[ActorCriticState, dict[str, jax.Array]]:
         """One rollout and its gradient steps.
 
         Data-parallel (``data_axis`` set, inside ``shard_map``): each shard steps
@@ -383,7 +489,7 @@ class Trainer:
         samples into minibatches; gradients, value statistics and metrics are
         averaged across shards, so parameters stay identical on every shard.
         """
-        algo = self.config.algo
+        algo = self.algo
         key, rollout_key, epoch_key = jax.random.split(runner.key, 3)
         start_carry = self._carry(runner)  # [E, N, H]: where a recurrent actor's replay starts
         runner, batch = self.rollout(runner, self._local(rollout_key))
@@ -391,7 +497,7 @@ class Trainer:
         norm = (
             runner.value_norm.update(target, self.data_axis) if algo.normalize_values else runner.value_norm
         )
-        epochs, minibatches = (1, 1) if algo.name == "a2c" else (algo.update_epochs, algo.num_minibatches)
+        epochs, minibatches = algo.epochs, algo.minibatches
         recurrent = self.config.sequence_minibatches  # minibatches of whole rollouts
         stored = self.policy.recurrent and not recurrent  # minibatches of steps with their stored state
         samples = Sample(
@@ -405,6 +511,7 @@ class Trainer:
             target,
             batch.first if self.policy.recurrent else None,
             batch.carry if stored else None,
+            batch.entities,
         )
         if recurrent:
             # Minibatches of whole rollouts: shuffle environments, keep time order, [E, T, ...].
@@ -457,6 +564,24 @@ class Trainer:
         return runner, metrics
 
 
+def build(config: Any, env: MultiAgentEnv, placement: Placement | None = None) -> ActorCritic:
+    """The learner for ``config`` on world ``env`` (see :mod:`marlax.algos.base`).
+
+    ``placement.data_axis``/``data_shards``: train one seed data-parallel over that
+    ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments;
+    ``placement.seed_axis``: the ``vmap`` axis the seeds are mapped over, which
+    :class:`~marlax.envs.wrappers.VecEnv` agrees over on whether to reset.
+    """
+    placement = placement or Placement()
+    return make(
+        config,
+        env,
+        data_axis=placement.data_axis,
+        data_shards=placement.data_shards,
+        seed_axis=placement.seed_axis,
+    )
+
+
 def make(
     config: Any,
     env: MultiAgentEnv,
@@ -465,40 +590,28 @@ def make(
     data_shards: int = 1,
     reset_slots: int | None = None,
     seed_axis: str | None = None,
-) -> Trainer:
-    """Build the trainer for ``config`` on ``env`` (unwrapped world).
-
-    ``data_axis``/``data_shards``: train one seed data-parallel over that
-    ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments.
-    ``reset_slots``, ``seed_axis``: :class:`~marlax.envs.wrappers.VecEnv`'s ``reset_slots`` (None:
-    its default for the world) and ``sync_axis`` (the ``vmap`` axis the seeds are mapped over).
-    """
+) -> ActorCritic:
+    """:func:`build` with an explicit ``assignment`` (default: ``config.sharing.scheme``) and
+    :class:`~marlax.envs.wrappers.VecEnv`'s ``reset_slots`` (None: its default for the world)."""
     assignment = assignment or resolve(config.sharing.scheme, env.spec)
-    train_env = build_env(env, assignment)
-    spec = train_env.spec
-    centralised = config.algo.critic == "centralised"
-    critic_dim = spec.state_dim + spec.num_agents if centralised else spec.obs_dim
-    policy = Policy(
-        PolicyConfig(
-            spec.obs_dim,
-            spec.action_dim,
-            critic_dim,
-            not spec.discrete,
-            tuple(config.network.actor_hidden),
-            tuple(config.network.critic_hidden),
-            config.network.activation,
-            config.network.actor_gru,
-        ),
-        assignment,
-    )
     algo = config.algo
-    steps_per_update = 1 if algo.name == "a2c" else algo.update_epochs * algo.num_minibatches
-    total = config.num_updates * steps_per_update
+    policy = policies.build(env, config.network, assignment, centralised=algo.critic == "centralised")
+    total = config.num_updates * algo.epochs * algo.minibatches
     lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
     # The optimiser works on one flat vector of all parameters: a handful of fused ops per step
     # instead of several per parameter array (measured: Adam's share of a gradient step fell).
     tx = optax.flatten(
         optax.chain(optax.clip_by_global_norm(algo.max_grad_norm), optax.adam(lr, eps=algo.adam_eps))
     )
-    vec = VecEnv(train_env, algo.num_envs // data_shards, reset_slots, seed_axis)
-    return Trainer(config, train_env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)
+    vec = VecEnv(
+        EpisodeStats(env),
+        algo.num_envs // data_shards,
+        reset_slots,
+        seed_axis,
+        final_entities=policy.needs_entities,
+    )
+    return ActorCritic(config, env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)
+
+
+LEARNERS.register("ppo", PPOConfig, build, "PPO: clipped surrogate, GAE (IPPO, MAPPO)")
+LEARNERS.register("a2c", A2CConfig, build, "A2C: n-step returns, one gradient step per batch (IA2C, MAA2C)")

@@ -8,12 +8,15 @@ from typing import Any
 import jax
 import numpy as np
 
-from marlax.algos.actor_critic import Trainer
+from marlax.envs.core import MultiAgentEnv
+from marlax.networks.policy import Policy
 
 
-def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) -> tuple[list[Any], float]:
-    """The states of one episode (reset state first) and its return summed over agents."""
-    env = trainer.env
+def episode_states(
+    env: MultiAgentEnv, policy: Policy, params: Any, key: jax.Array, greedy: bool
+) -> tuple[list[Any], float]:
+    """The states of one episode of ``policy`` in ``env`` (reset state first) and its return summed
+    over agents."""
     horizon = env.spec.episode_limit or 200
     obs, state = jax.jit(env.reset)(key)
 
@@ -21,11 +24,12 @@ def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) 
     def step(key, obs, state, carry, first):
         act_key, env_key = jax.random.split(key)
         mask = env.action_mask(state)
-        action, carry = trainer.policy.act(params["actor"], act_key, obs, mask, carry, first, greedy)
+        entities = env.entities(state) if policy.needs_entities else None
+        action, carry = policy.act(params["actor"], act_key, obs, mask, carry, first, greedy, entities)
         return (*env.step(env_key, state, action), carry)
 
     states, total = [state], 0.0
-    carry = trainer.policy.initial_carry()
+    carry = policy.initial_carry()
     for t, step_key in enumerate(jax.random.split(key, horizon)):
         obs, state, reward, terminated, truncated, _, carry = step(step_key, obs, state, carry, t == 0)
         states.append(state)
@@ -36,7 +40,8 @@ def episode_states(trainer: Trainer, params: Any, key: jax.Array, greedy: bool) 
 
 
 def render_episode(
-    trainer: Trainer,
+    env: MultiAgentEnv,
+    policy: Policy,
     params: Any,
     seed_index: int,
     folder: pathlib.Path,
@@ -45,7 +50,8 @@ def render_episode(
     greedy: bool = False,
     key: jax.Array | None = None,
 ) -> pathlib.Path:
-    """Write ``episode.gif`` (every frame) or ``episode.png`` (last frame) to ``folder``."""
+    """Write ``episode.gif`` (every frame) or ``episode.png`` (last frame) of seed ``seed_index``'s
+    ``params`` (``[S, ...]``) to ``folder``."""
     import imageio.v3 as iio
     import matplotlib
 
@@ -54,14 +60,14 @@ def render_episode(
 
     seed_params = jax.tree_util.tree_map(lambda p: p[seed_index], params)
     states, total = episode_states(
-        trainer, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy
+        env, policy, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy
     )
     frames = states if gif else states[-1:]
     images = []
     fig, ax = plt.subplots(figsize=(4, 4), dpi=80)
     for t, state in enumerate(frames):
         ax.clear()
-        trainer.env.render(state, ax)
+        env.render(state, ax)
         ax.set_title(f"step {t if gif else len(states) - 1}, return {total:.2f}", fontsize=9)
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())

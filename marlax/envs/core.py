@@ -233,10 +233,18 @@ def env_class(env_id: str) -> type[MultiAgentEnv]:
 
 
 def env_options(env_id: str) -> dict[str, inspect.Parameter]:
-    """The options ``make(env_id, ...)`` accepts, as constructor parameters."""
+    """The options ``make(env_id, ...)`` accepts, as constructor parameters with the id's defaults.
+
+    A default the id registers (e.g. ``version=4`` for ``simple_spread-v4``) replaces the constructor's.
+    """
     params = inspect.signature(env_class(env_id).__init__).parameters
     kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    return {k: p for k, p in params.items() if k != "self" and p.kind in kinds}
+    defaults = _REGISTRY[env_id].defaults
+    return {
+        k: p.replace(default=defaults[k]) if k in defaults else p
+        for k, p in params.items()
+        if k != "self" and p.kind in kinds
+    }
 
 
 def make(env_id: str, **options: Any) -> MultiAgentEnv:

@@ -17,6 +17,18 @@ register(
     "MPE predator-prey: adversaries chase good agents among obstacles (mpe2 simple_tag_v3)",
 )
 register(
+    "simple_spread-v4",
+    "marlax.envs.particle.simple_spread:SimpleSpread",
+    "MPE cooperative navigation (mpe2 1.2.0 simple_spread_v4: success on the last cycle terminates)",
+    version=4,
+)
+register(
+    "simple_tag-v4",
+    "marlax.envs.particle.simple_tag:SimpleTag",
+    "MPE predator-prey (mpe2 1.2.0 simple_tag_v4: success on the last cycle terminates)",
+    version=4,
+)
+register(
     "bps-v0",
     "marlax.envs.particle.blind_spread:BlindSpread",
     "SePS blind particle spread: colour groups each seek their own landmark, blind to colour",
@@ -58,3 +70,8 @@ register(
     "marlax.envs.grid.lbf:LevelBasedForaging",
     "Level-based foraging: agents with levels load food together (lbforaging 2.0.0 rules)",
 )
+
+# JaxMARL's worlds (SMAX maps, MPE): registered always; building one needs the `jaxmarl` extra.
+from marlax.interop.jaxmarl import register_worlds as register_jaxmarl_worlds  # noqa: E402
+
+register_jaxmarl_worlds()

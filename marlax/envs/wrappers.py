@@ -186,7 +186,8 @@ class VecEnv:
     ``vmap`` it runs as many passes as the copy that needs most, and copies with
     nothing left to reset keep their values.
     ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
-    hold the pre-reset values.
+    hold the pre-reset values, and with ``final_entities`` so does
+    ``info["final_entities"]`` (for networks that read the world's entities).
     """
 
     def __init__(
@@ -195,8 +196,10 @@ class VecEnv:
         num_envs: int,
         reset_slots: int | None = None,
         sync_axis: str | None = None,
+        final_entities: bool = False,
     ):
         self.env = env
+        self.final_entities = final_entities
         self.num_envs = int(num_envs)
         self.spec = env.spec
         if reset_slots is None:
@@ -213,6 +216,8 @@ class VecEnv:
         obs, state, reward, terminated, truncated, info = jax.vmap(self.env.step)(keys, state, actions)
         done = jnp.logical_or(terminated, truncated)
         info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
+        if self.final_entities:
+            info["final_entities"] = self.entities(state)
         any_done = jnp.any(done)
         if self.sync_axis is not None:
             any_done = jax.lax.pmax(any_done.astype(jnp.int32), self.sync_axis) > 0
@@ -250,3 +255,7 @@ class VecEnv:
 
     def global_state(self, state: Any) -> jax.Array:
         return jax.vmap(self.env.global_state)(state)
+
+    def entities(self, state: Any) -> Any:
+        """The world's entities of every copy, batched ``[E, ...]``."""
+        return jax.vmap(self.env.entities)(state)

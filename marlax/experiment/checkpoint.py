@@ -6,6 +6,7 @@ import pathlib
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 from marlax.errors import MarlaxError
@@ -40,17 +41,40 @@ class Checkpoints:
         Raises :class:`MarlaxError` naming the first array that differs when the checkpoint was
         written for another layout (another config, or an older marlax), before reading any data.
         """
-        stored = _layout(self.manager.item_metadata(update))
-        wanted = _layout(like)
+        self._check_layout(update, _layout(self.manager.item_metadata(update)), _layout(like))
+        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
+        return self.manager.restore(update, args=ocp.args.StandardRestore(abstract))
+
+    def restore_field(self, update: int, field: str, like: Any = None) -> Any:
+        """Only the subtree ``field`` of the state saved at ``update`` (e.g. ``"params"``), as numpy
+        arrays, read without knowing the rest of the state's structure or reading its data.
+
+        ``like`` (a tree of shapes for one seed, without the leading seed axis) is checked against
+        what was saved first, as :meth:`restore` checks a whole state.
+        """
+        metadata = self.manager.item_metadata(update)
+        if field not in metadata:
+            raise MarlaxError(f"checkpoint {update} in {str(self.folder)!r} holds no {field!r}")
+        if like is not None:
+            stored = {k: (shape[1:], dtype) for k, (shape, dtype) in _layout(metadata[field]).items()}
+            self._check_layout(update, stored, _layout(like), field + "/")
+        like = {
+            field: jax.tree_util.tree_map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype), metadata[field])
+        }
+        restore_args = jax.tree_util.tree_map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), like)
+        path = self.folder.absolute() / str(update) / "default"
+        with ocp.PyTreeCheckpointer() as reader:
+            out = reader.restore(path, args=ocp.args.PyTreeRestore(like, restore_args, partial_restore=True))
+        return out[field]
+
+    def _check_layout(self, update: int, stored: dict, wanted: dict, prefix: str = "") -> None:
         if stored != wanted:
             name = next(k for k in sorted(stored.keys() | wanted.keys()) if stored.get(k) != wanted.get(k))
             raise MarlaxError(
-                f"checkpoint {update} in {str(self.folder)!r} does not fit this run's config: {name} is "
-                f"{_describe(stored.get(name))} there, {_describe(wanted.get(name))} here (saved by another "
-                "config or an older marlax)"
+                f"checkpoint {update} in {str(self.folder)!r} does not fit this run's config: {prefix}{name} "
+                f"is {_describe(stored.get(name))} there, {_describe(wanted.get(name))} here (saved by "
+                "another config or an older marlax)"
             )
-        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
-        return self.manager.restore(update, args=ocp.args.StandardRestore(abstract))
 
     def close(self) -> None:
         self.manager.close()

@@ -12,24 +12,14 @@ from __future__ import annotations
 import dataclasses
 import typing
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any
 
 import yaml
 
 from marlax.envs.core import coerce
 from marlax.errors import MarlaxError, suggest
-
-
-def doc(default: Any, text: str) -> Any:
-    """A dataclass field with a default and a one-line description."""
-    if isinstance(default, (dict, list)):
-        return dataclasses.field(default_factory=lambda: type(default)(default), metadata={"doc": text})
-    return dataclasses.field(default=default, metadata={"doc": text})
-
-
-def _check(condition: bool, message: str) -> None:
-    if not condition:
-        raise MarlaxError(message)
+from marlax.fields import check, doc
+from marlax.registry import LEARNERS, NETWORKS, Registry
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,78 +28,6 @@ class EnvConfig:
 
     id: str = doc("simple_spread-v3", "registered environment id (see `marlax envs`)")
     options: dict[str, Any] = doc({}, "options passed to marlax.make, e.g. {num_agents: 3}")
-
-
-@dataclasses.dataclass(frozen=True)
-class AlgoConfig:
-    """The on-policy learner (A2C or PPO) and its hyperparameters."""
-
-    name: Literal["ppo", "a2c"] = doc("ppo", "learner: ppo (clipped surrogate, GAE) or a2c (n-step returns)")
-    critic: Literal["independent", "centralised"] = doc(
-        "independent", "critic input: each agent's observation (IPPO/IA2C) or the global state (MAPPO/MAA2C)"
-    )
-    num_envs: int = doc(16, "parallel environments per seed")
-    num_steps: int = doc(128, "steps per environment per update (the n of A2C's n-step returns)")
-    lr: float = doc(2.5e-4, "Adam learning rate")
-    adam_eps: float = doc(1e-5, "Adam epsilon")
-    anneal_lr: bool = doc(True, "anneal the learning rate linearly to zero over training")
-    gamma: float = doc(0.99, "discount factor")
-    gae_lambda: float = doc(0.95, "GAE lambda (PPO); A2C uses n-step returns, i.e. lambda = 1")
-    clip_eps: float = doc(0.2, "PPO ratio clipping epsilon (also clips the value update)")
-    ent_coef: float = doc(0.01, "entropy bonus coefficient")
-    vf_coef: float = doc(0.5, "value loss coefficient")
-    max_grad_norm: float = doc(0.5, "global gradient-norm clip")
-    update_epochs: int = doc(4, "PPO epochs over each batch (A2C: 1)")
-    num_minibatches: int = doc(4, "PPO minibatches per epoch (A2C: 1)")
-    normalize_advantages: bool = doc(True, "standardise advantages within each minibatch (PPO)")
-    normalize_values: bool = doc(False, "learn values of running-normalised returns (MAPPO's value norm)")
-
-    def __post_init__(self) -> None:
-        _check(self.num_envs >= 1, f"algo.num_envs must be >= 1, got {self.num_envs}")
-        _check(self.num_steps >= 1, f"algo.num_steps must be >= 1, got {self.num_steps}")
-        _check(self.lr > 0, f"algo.lr must be > 0, got {self.lr}")
-        _check(self.adam_eps > 0, f"algo.adam_eps must be > 0, got {self.adam_eps}")
-        _check(0.0 <= self.gamma <= 1.0, f"algo.gamma must be in [0, 1], got {self.gamma}")
-        _check(0.0 <= self.gae_lambda <= 1.0, f"algo.gae_lambda must be in [0, 1], got {self.gae_lambda}")
-        _check(self.clip_eps > 0, f"algo.clip_eps must be > 0, got {self.clip_eps}")
-        _check(self.ent_coef >= 0, f"algo.ent_coef must be >= 0, got {self.ent_coef}")
-        _check(self.vf_coef >= 0, f"algo.vf_coef must be >= 0, got {self.vf_coef}")
-        _check(self.max_grad_norm > 0, f"algo.max_grad_norm must be > 0, got {self.max_grad_norm}")
-        _check(self.update_epochs >= 1, f"algo.update_epochs must be >= 1, got {self.update_epochs}")
-        _check(self.num_minibatches >= 1, f"algo.num_minibatches must be >= 1, got {self.num_minibatches}")
-        _check(
-            (self.num_envs * self.num_steps) % self.num_minibatches == 0,
-            f"algo.num_envs * algo.num_steps ({self.num_envs * self.num_steps}) must be divisible by "
-            f"algo.num_minibatches ({self.num_minibatches})",
-        )
-
-    @property
-    def batch_steps(self) -> int:
-        """Environment steps collected per update (``num_envs * num_steps``)."""
-        return self.num_envs * self.num_steps
-
-
-@dataclasses.dataclass(frozen=True)
-class NetworkConfig:
-    """Actor and critic networks."""
-
-    actor_hidden: tuple[int, ...] = doc((64, 64), "actor MLP hidden widths")
-    critic_hidden: tuple[int, ...] = doc((64, 64), "critic MLP hidden widths")
-    activation: Literal["tanh", "relu"] = doc("tanh", "hidden activation")
-    actor_gru: int = doc(0, "GRU width after the actor's MLP, reset at episode starts (0: feed-forward)")
-    gru_bptt: bool = doc(
-        True,
-        "recurrent actor: back-propagate through whole rollouts (false: train each step from the state "
-        "the rollout stored, gradients cut at one step; much cheaper)",
-    )
-
-    def __post_init__(self) -> None:
-        _check(self.actor_gru >= 0, f"network.actor_gru must be >= 0, got {self.actor_gru}")
-        for name in ("actor_hidden", "critic_hidden"):
-            widths = getattr(self, name)
-            _check(
-                len(widths) >= 1 and min(widths) >= 1, f"network.{name} needs positive widths, got {widths}"
-            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,42 +51,60 @@ class TrainConfig:
     )
     eval_episodes: int = doc(64, "episodes per seed in the final evaluation")
     eval_greedy: bool = doc(False, "evaluate the most likely action instead of sampling")
+    eval_every: int = doc(
+        0, "evaluate every N updates during training too, at chunk ends (0: only the final evaluation)"
+    )
 
     def __post_init__(self) -> None:
-        _check(self.total_steps >= 1, f"train.total_steps must be >= 1, got {self.total_steps}")
-        _check(self.seeds >= 1, f"train.seeds must be >= 1, got {self.seeds}")
-        _check(self.seed >= 0, f"train.seed must be >= 0, got {self.seed}")
-        _check(self.chunk_updates >= 0, f"train.chunk_updates must be >= 0, got {self.chunk_updates}")
-        _check(self.eval_episodes >= 1, f"train.eval_episodes must be >= 1, got {self.eval_episodes}")
+        check(self.total_steps >= 1, f"train.total_steps must be >= 1, got {self.total_steps}")
+        check(self.seeds >= 1, f"train.seeds must be >= 1, got {self.seeds}")
+        check(self.seed >= 0, f"train.seed must be >= 0, got {self.seed}")
+        check(self.chunk_updates >= 0, f"train.chunk_updates must be >= 0, got {self.chunk_updates}")
+        check(self.eval_episodes >= 1, f"train.eval_episodes must be >= 1, got {self.eval_episodes}")
+        check(self.eval_every >= 0, f"train.eval_every must be >= 0, got {self.eval_every}")
+
+
+def _default_section(registry: Registry) -> Any:
+    return dataclasses.field(
+        default_factory=lambda: registry.get(_default_name(registry)).config(),
+        metadata={"doc": registry.what, "registry": registry},
+    )
+
+
+def _default_name(registry: Registry) -> str:
+    return {"algo.name": "ppo", "network.kind": "mlp"}[registry.key]
 
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """A whole experiment."""
+    """A whole experiment.
+
+    ``algo`` and ``network`` are registered sections: their dataclass is the config of the
+    learner named by ``algo.name`` (:data:`~marlax.registry.LEARNERS`) and of the network kind
+    named by ``network.kind`` (:data:`~marlax.registry.NETWORKS`), so each learner and network
+    has exactly its own fields and a field of another one is an error.
+    """
 
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig, metadata={"doc": "environment"})
-    algo: AlgoConfig = dataclasses.field(default_factory=AlgoConfig, metadata={"doc": "learner"})
-    network: NetworkConfig = dataclasses.field(default_factory=NetworkConfig, metadata={"doc": "networks"})
+    algo: Any = _default_section(LEARNERS)
+    network: Any = _default_section(NETWORKS)
     sharing: SharingConfig = dataclasses.field(default_factory=SharingConfig, metadata={"doc": "sharing"})
     train: TrainConfig = dataclasses.field(default_factory=TrainConfig, metadata={"doc": "training"})
 
     def __post_init__(self) -> None:
-        algo = self.algo
-        minibatches = 1 if algo.name == "a2c" else algo.num_minibatches
-        _check(
-            not (self.network.actor_gru and self.network.gru_bptt) or algo.num_envs % minibatches == 0,
-            f"a recurrent actor (network.actor_gru) learns from whole rollouts: algo.num_envs "
-            f"({algo.num_envs}) must be divisible by algo.num_minibatches ({minibatches})",
-        )
+        for section in (self.algo, self.network):
+            check = getattr(section, "check_with", None)
+            if check is not None:
+                check(self)
 
     @property
     def sequence_minibatches(self) -> bool:
         """Minibatches are whole rollouts (a recurrent actor trained through time), not steps."""
-        return bool(self.network.actor_gru) and self.network.gru_bptt
+        return bool(getattr(self.network, "sequence_minibatches", False))
 
     @property
     def num_updates(self) -> int:
-        """Updates per seed: ``total_steps // (num_envs * num_steps)``, at least 1."""
+        """Updates per seed: ``total_steps // algo.batch_steps`` (env steps per update), at least 1."""
         return max(1, self.train.total_steps // self.algo.batch_steps)
 
     @property
@@ -180,17 +116,47 @@ class Config:
 
 
 def describe(cls: type = Config, prefix: str = "") -> list[tuple[str, str, str]]:
-    """``[(dotted key, default, description)]`` for every leaf field."""
+    """``[(dotted key, default, description)]`` for every leaf field of ``cls``; a registered
+    section lists the fields of its default entry (see :func:`sections` for all of them)."""
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         key = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(hints[f.name]):
-            rows.extend(describe(hints[f.name], key + "."))
+        section = _section_class(f, hints[f.name])
+        if section is not None:
+            rows.extend(describe(section, key + "."))
         else:
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
             rows.append((key, repr(default), f.metadata.get("doc", "")))
     return rows
+
+
+def sections() -> list[tuple[str, list[tuple[str, str, str]]]]:
+    """``[(title, rows)]``: the plain sections, then one per registered learner and network kind,
+    each with the :func:`describe` rows of its own fields."""
+    out = []
+    for f in dataclasses.fields(Config):
+        registry = f.metadata.get("registry")
+        if registry is None:
+            out.append(
+                (
+                    f"{f.name} ({f.metadata['doc']})",
+                    describe(typing.get_type_hints(Config)[f.name], f.name + "."),
+                )
+            )
+            continue
+        for name, entry in registry.entries().items():
+            title = f"{f.name} when {registry.key}={name}" + (
+                f" ({entry.description})" if entry.description else ""
+            )
+            out.append((title, describe(entry.config, f.name + ".")))
+    return out
+
+
+def _section_class(f: dataclasses.Field, hint: Any) -> type | None:
+    if "registry" in f.metadata:
+        return type(f.default_factory())  # type: ignore[misc]
+    return hint if dataclasses.is_dataclass(hint) else None
 
 
 def to_dict(config: Any) -> dict[str, Any]:
@@ -221,6 +187,9 @@ def apply(config: Any, updates: Mapping[str, Any], where: str = "") -> Any:
                 f"unknown config key {dotted!r}{suggest(key, names)}; allowed: {', '.join(names)}"
             )
         current = getattr(config, key)
+        registry = _registry_of(cls, key)
+        if registry is not None and isinstance(value, Mapping):
+            current = _switch_entry(registry, current, value, dotted)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, Mapping):
                 raise MarlaxError(f"{dotted} is a section; set its fields, e.g. {dotted}.{names[0]}=...")
@@ -232,6 +201,34 @@ def apply(config: Any, updates: Mapping[str, Any], where: str = "") -> Any:
         else:
             changes[key] = coerce(value, hints[key], dotted)
     return dataclasses.replace(config, **changes)
+
+
+def _registry_of(cls: type, key: str) -> Registry | None:
+    for f in dataclasses.fields(cls):
+        if f.name == key:
+            return f.metadata.get("registry")
+    return None
+
+
+def _switch_entry(registry: Registry, current: Any, value: Mapping[str, Any], where: str) -> Any:
+    """The section to apply ``value`` to: ``current``, or the defaults of the entry ``value`` names
+    (its discriminator field) when that differs from ``current``'s; a field that the chosen entry
+    does not have is then an error naming the entry and its fields."""
+    field = registry.key.rsplit(".", 1)[-1]
+    name = value.get(field, getattr(current, field))
+    if not isinstance(name, str):
+        raise MarlaxError(f"{where}.{field} must be a name, got {name!r}")
+    entry = registry.get(name)
+    if type(current) is not entry.config:
+        current = entry.config()
+    names = [f.name for f in dataclasses.fields(entry.config)]
+    for key in value:
+        if key not in names:
+            raise MarlaxError(
+                f"{where}.{key} does not belong to {registry.key}={name}{suggest(key, names)}; "
+                f"its fields: {', '.join(names)}"
+            )
+    return current
 
 
 def parse_override(text: str) -> dict[str, Any]:

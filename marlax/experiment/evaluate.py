@@ -12,14 +12,15 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from marlax.algos.actor_critic import Trainer
+from marlax.envs.core import MultiAgentEnv
+from marlax.networks.policy import Policy
 
 DEFAULT_HORIZON = 1000
 
 
-def random_action(trainer: Trainer, key: jax.Array, mask: jax.Array) -> jax.Array:
+def random_action(env: MultiAgentEnv, key: jax.Array, mask: jax.Array) -> jax.Array:
     """Uniform random valid actions ``[N]`` (or uniform in the box ``[N, A]``)."""
-    spec = trainer.env.spec
+    spec = env.spec
     if spec.discrete:
         return jax.random.categorical(key, jnp.where(mask, 0.0, -jnp.inf)).astype(jnp.int32)
     space = spec.action_spaces[0]
@@ -27,24 +28,26 @@ def random_action(trainer: Trainer, key: jax.Array, mask: jax.Array) -> jax.Arra
 
 
 def episodes(
-    trainer: Trainer, params: Any, key: jax.Array, num_episodes: int, mode: str
+    env: MultiAgentEnv, policy: Policy, params: Any, key: jax.Array, num_episodes: int, mode: str
 ) -> dict[str, jax.Array]:
-    """Run ``num_episodes`` episodes; ``mode`` is ``"sample"``, ``"greedy"`` or ``"random"``.
+    """Run ``num_episodes`` episodes of ``policy`` with ``params`` in world ``env``; ``mode`` is
+    ``"sample"``, ``"greedy"`` or ``"random"``.
 
     Returns ``{"return": [B] summed over agents, "agent_return": [B, N],
     "length": [B]}`` plus the mean over each episode's steps of every scalar
     metric the environment reports in ``info``.
     """
-    env = trainer.env
-    policy = trainer.policy
     horizon = env.spec.episode_limit or DEFAULT_HORIZON
     space = env.spec.action_spaces[0]
 
     def act(key, obs, state, carry, first):
         mask = env.action_mask(state)
         if mode == "random":
-            return random_action(trainer, key, mask), carry
-        action, carry = policy.act(params["actor"], key, obs, mask, carry, first, greedy=mode == "greedy")
+            return random_action(env, key, mask), carry
+        entities = env.entities(state) if policy.needs_entities else None
+        action, carry = policy.act(
+            params["actor"], key, obs, mask, carry, first, greedy=mode == "greedy", entities=entities
+        )
         return (action if env.spec.discrete else jnp.clip(action, space.low, space.high)), carry
 
     def one(key):

@@ -2,10 +2,15 @@
 
 ``train(config, run)`` runs a whole experiment in a run directory; called on a
 directory that already holds a checkpoint it resumes from it, and because the
-checkpoint is the whole :class:`~marlax.algos.RunnerState` (keys included), the
-resumed metrics equal those of an uninterrupted run. Seeds are one ``vmap``
-axis; when several host devices exist (one per core), the seed axis is sharded
-across them so each core trains its own seeds.
+checkpoint is the learner's whole state (keys included), the resumed metrics
+equal those of an uninterrupted run. Seeds are one ``vmap`` axis; when several
+host devices exist (one per core), the seed axis is sharded across them so each
+core trains its own seeds.
+
+The runner speaks to a learner only through :class:`~marlax.algos.base.Learner`
+(``init``, ``update_chunk``, its metric names, its policy and ``state.params``),
+so a registered learner trains, checkpoints, resumes and evaluates here with no
+edit of this module.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import weakref
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -20,16 +26,15 @@ from typing import Any
 import jax
 import numpy as np
 
-from marlax import algos
+from marlax import algos, backend
+from marlax.algos.base import Learner, Placement, env_axes
 from marlax.envs.core import make
-from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
 from marlax.experiment import presets
 from marlax.experiment.checkpoint import Checkpoints
 from marlax.experiment.evaluate import episodes
 from marlax.experiment.rundir import EVAL, METRICS, SUMMARY, RunDir, float_rows
 
-LOSS_KEYS = ("policy_loss", "value_loss", "entropy", "grad_norm")
 EVAL_SEED_OFFSET = 1_000_003
 
 
@@ -75,9 +80,9 @@ def seed_sharding(slots: int) -> jax.sharding.Sharding | None:
 
 @dataclasses.dataclass
 class Compiled:
-    """A trainer and its compiled, seed-vmapped functions over ``slots`` seed slots.
+    """A learner and its compiled, seed-vmapped functions over ``slots`` seed slots.
 
-    ``chunk(state, active)`` runs ``trainer.chunk_updates`` updates of which the
+    ``chunk(state, active)`` runs ``learner.chunk_updates`` updates of which the
     first ``active`` (an int32 scalar) take effect; one program serves every chunk.
 
     ``init`` builds the state on one device; :meth:`start` also places it where
@@ -90,7 +95,7 @@ class Compiled:
     moving the result does not.
     """
 
-    trainer: algos.Trainer
+    learner: Learner
     init: Callable
     chunk: Callable
     sharding: Any
@@ -119,10 +124,16 @@ class Compiled:
         return jax.tree_util.tree_map(place, self.state_shardings, spec, is_leaf=is_sharding)
 
 
-# XLA options for programs that run once per run (building the initial state): LLVM level 0 and the
-# elemental emitters instead of the fusion emitters. Compiling the LBF preset's initialisation took
-# 1.4 s instead of 3.1 s; the program then runs in 24 ms instead of 7 ms.
+# XLA:CPU options for programs that run once per run (building the initial state): LLVM level 0 and
+# the elemental emitters instead of the fusion emitters. Compiling the LBF preset's initialisation
+# took 1.4 s instead of 3.1 s; the program then runs in 24 ms instead of 7 ms. Other backends, where
+# this was not measured (and the options do not exist), compile with their defaults.
 RUN_ONCE_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
+
+
+def run_once_options() -> dict[str, Any] | None:
+    """:data:`RUN_ONCE_COMPILER_OPTIONS` on the CPU backend, None elsewhere."""
+    return RUN_ONCE_COMPILER_OPTIONS if backend.on_cpu() else None
 
 
 # The name of the vmap axis of seed slots (VecEnv agrees over it on whether to reset).
@@ -131,7 +142,8 @@ SEED_AXIS = "seeds"
 
 def data_shards(config: cfg.Config) -> int:
     """Host devices each seed trains on data-parallel: all of them when the seeds do not split
-    evenly over the devices (one seed, or 3 seeds on 2 cores), else 1 (seeds sharded instead).
+    evenly over the devices (one seed, or 3 seeds on 2 cores) and the learner can split its
+    updates (``config.algo.splits_over``), else 1 (seeds sharded instead).
 
     Splitting every seed's environments instead of padding the seeds wastes no
     compute (3 seeds on 2 cores would otherwise train 4 slots); it costs an
@@ -139,14 +151,13 @@ def data_shards(config: cfg.Config) -> int:
     """
     count = len(jax.devices())
     algo = config.algo
-    local = algo.num_envs // count
-    per_update = local if config.sequence_minibatches else local * algo.num_steps  # minibatch units
-    fits = algo.num_envs % count == 0 and (algo.name == "a2c" or per_update % algo.num_minibatches == 0)
+    splits = getattr(algo, "splits_over", None)
+    fits = splits(count, config) if splits is not None else algo.num_envs % count == 0
     return count if count > 1 and config.train.seeds % count and fits else 1
 
 
-def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
-    """Build and ``jit`` the seed-vmapped trainer, placed over the host devices.
+def compile_learner(config: cfg.Config, chunk_updates: int | None = None) -> Compiled:
+    """Build and ``jit`` the seed-vmapped learner, placed over the host devices.
 
     Seeds that split evenly over the devices are sharded over them (one share per
     core); otherwise (one seed, or 3 on 2 cores) every seed trains data-parallel, its
@@ -158,27 +169,22 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
     sharding = None if shards > 1 else seed_sharding(slots)
     local = slots if sharding is None else slots // len(sharding.mesh.devices.flat)  # seeds per device
     # Vmapped seeds agree on whether to reset (VecEnv's sync_axis), so the reset stays a real branch.
-    trainer = algos.make(
-        config,
-        env,
-        data_axis="env" if shards > 1 else None,
-        data_shards=shards,
-        seed_axis=None if local == 1 else SEED_AXIS,
-    )
+    placement = Placement("env" if shards > 1 else None, shards, None if local == 1 else SEED_AXIS)
+    learner = algos.build(config, env, placement)
     if chunk_updates is not None:
-        trainer = dataclasses.replace(trainer, chunk_updates=chunk_updates)
+        learner = dataclasses.replace(learner, chunk_updates=chunk_updates)
     if shards > 1:
-        return _data_parallel(trainer, shards, slots)
-    init = jax.jit(init_seeds(trainer.init, slots), compiler_options=RUN_ONCE_COMPILER_OPTIONS)
+        return _data_parallel(config, env, placement, learner, slots)
+    init = jax.jit(init_seeds(learner.init, slots), compiler_options=run_once_options())
     if sharding is None:
-        chunk = jax.jit(chunk_over_seeds(trainer, slots), donate_argnums=0)
+        chunk = jax.jit(chunk_over_seeds(learner, slots), donate_argnums=0)
     else:
         # Each device runs its own seeds (shard_map): nothing crosses devices, the seed axis the
         # reset branch agrees over is the device's own, and one seed per device is not vmapped.
         spec = jax.sharding.PartitionSpec("seed")
         chunk = jax.jit(
             jax.shard_map(
-                chunk_over_seeds(trainer, local),
+                chunk_over_seeds(learner, local),
                 mesh=sharding.mesh,
                 in_specs=(spec, jax.sharding.PartitionSpec()),
                 out_specs=(spec, spec),
@@ -186,7 +192,7 @@ def compile_trainer(config: cfg.Config, chunk_updates: int | None = None) -> Com
             ),
             donate_argnums=0,
         )
-    return Compiled(trainer, init, chunk, sharding, slots, placement=sharding, state_shardings=sharding)
+    return Compiled(learner, init, chunk, sharding, slots, placement=sharding, state_shardings=sharding)
 
 
 def init_seeds(init: Callable, slots: int) -> Callable:
@@ -201,11 +207,11 @@ def init_seeds(init: Callable, slots: int) -> Callable:
     return lambda keys: jax.lax.map(init, keys)
 
 
-def chunk_over_seeds(trainer: algos.Trainer, slots: int) -> Callable:
-    """``(state [slots, ...], active) -> (state, metrics [slots, U])``: the trainer's chunk per seed."""
+def chunk_over_seeds(learner: Learner, slots: int) -> Callable:
+    """``(state [slots, ...], active) -> (state, metrics [slots, U])``: the learner's chunk per seed."""
 
     def chunk(state: Any, active: jax.Array) -> Any:
-        return over_seeds(lambda s: trainer.update_chunk(s, active), slots)(state)
+        return over_seeds(lambda s: learner.update_chunk(s, active), slots)(state)
 
     return chunk
 
@@ -223,34 +229,34 @@ def over_seeds(fn: Callable, slots: int) -> Callable:
     return one
 
 
-def _data_parallel(trainer: algos.Trainer, shards: int, slots: int) -> Compiled:
-    """``slots`` seeds, each with its environments split over ``shards`` devices; everything else
-    replicated."""
+def _data_parallel(
+    config: cfg.Config, env: Any, placement: Placement, learner: Learner, slots: int
+) -> Compiled:
+    """``slots`` seeds, each with its environments split over ``placement.data_shards`` devices;
+    everything else replicated. Which leaves hold environments is derived from the learner's state
+    at two environment counts (:func:`~marlax.algos.base.env_axes`)."""
     from jax.sharding import PartitionSpec as P
 
+    shards = placement.data_shards
     mesh = jax.sharding.Mesh(np.array(jax.devices()[:shards]), ("env",))
-    split = P(None, "env")  # [S, E, ...]: the environment axis is split
-    spec = algos.RunnerState(
-        params=P(),
-        opt_state=P(),
-        env_state=split,
-        obs=split,
-        value_norm=P(),
-        key=P(),
-        update=P(),
-        carry=split,
-        first=split,
+    # The state's shapes at two environment counts, traced outside the mesh (no data axis).
+    probe = dataclasses.replace(placement, data_axis=None)
+    wider = dataclasses.replace(
+        config, algo=dataclasses.replace(config.algo, num_envs=2 * config.algo.num_envs)
     )
+    key = jax.random.PRNGKey(0)
+    shapes = [jax.eval_shape(algos.build(c, env, probe).init, key) for c in (config, wider)]
+    spec = env_axes(*shapes, "env")
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
         jax.shard_map(
-            init_seeds(trainer.init, slots), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False
+            init_seeds(learner.init, slots), mesh=mesh, in_specs=P(), out_specs=spec, check_vma=False
         ),
-        compiler_options=RUN_ONCE_COMPILER_OPTIONS,
+        compiler_options=run_once_options(),
     )
     chunk = jax.jit(
         jax.shard_map(
-            chunk_over_seeds(trainer, slots),
+            chunk_over_seeds(learner, slots),
             mesh=mesh,
             in_specs=(spec, P()),
             out_specs=(spec, P()),
@@ -260,7 +266,7 @@ def _data_parallel(trainer: algos.Trainer, shards: int, slots: int) -> Compiled:
     )
     shardings = jax.tree_util.tree_map(lambda p: jax.sharding.NamedSharding(mesh, p), spec)
     return Compiled(
-        trainer, init, chunk, jax.sharding.NamedSharding(mesh, P()), slots, state_shardings=shardings
+        learner, init, chunk, jax.sharding.NamedSharding(mesh, P()), slots, state_shardings=shardings
     )
 
 
@@ -290,15 +296,22 @@ def metric_rows(
     return rows
 
 
-def check_finite(metrics: dict[str, np.ndarray], first_update: int, kept: int | None) -> None:
-    for key in LOSS_KEYS:
+def check_finite(
+    metrics: dict[str, np.ndarray], names: tuple[str, ...], first_update: int, kept: int | None
+) -> None:
+    """Raise :class:`TrainingDiverged` if one of the metrics ``names`` is not finite, saying what was kept."""
+    for key in names:
         bad = ~np.isfinite(metrics[key])
         if bad.any():
             seed, update = map(int, np.argwhere(bad)[0])
-            where = f"checkpoint at update {kept}" if kept else "no checkpoint yet"
+            kept_text = (
+                f"the last good checkpoint (update {kept}) is kept"
+                if kept
+                else "no checkpoint had been written yet, so none is kept"
+            )
             raise TrainingDiverged(
                 f"{key} became non-finite at update {first_update + update + 1} (seed index {seed}); "
-                f"stopped, the last good {where} is kept"
+                f"stopped, {kept_text}"
             )
 
 
@@ -338,24 +351,27 @@ def train(
     progress: bool = True,
     log: Callable[[str], None] = print,
     stop_after_chunks: int | None = None,
+    on_chunk: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) ``config`` in ``run``; returns the summary written to ``summary.json``.
 
+    ``on_chunk`` is called after every chunk with ``{"update", "num_updates", "env_steps" (per
+    seed), "steps_per_second", "return"}`` (studies draw their progress from it).
     ``stop_after_chunks`` ends the loop early, as an interruption would (tests).
     """
     if not run.is_run():
         run.create({"preset": preset, **cfg.to_dict(config)})
-    compiled = compile_trainer(config)
+    compiled = compile_learner(config)
     checkpoints = Checkpoints(run.checkpoints)
     try:
-        return _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks)
+        return _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks, on_chunk)
     finally:
         checkpoints.close()
 
 
 def prepare(config: cfg.Config, compiled: Compiled, keys: jax.Array, pool: ThreadPoolExecutor) -> Future:
     """Start compiling the chunk program (its executable is the returned future's result) and the
-    final evaluations on ``pool``'s threads.
+    evaluations on ``pool``'s threads.
 
     Tracing holds Python's lock but XLA's compilation does not, so one program's tracing overlaps
     another's compilation and the caller can build the initial state meanwhile (the LBF benchmark's
@@ -364,12 +380,12 @@ def prepare(config: cfg.Config, compiled: Compiled, keys: jax.Array, pool: Threa
     """
     spec = compiled.state_spec(keys)
     chunk = pool.submit(
-        lambda: compiled.chunk.lower(spec, np.int32(compiled.trainer.chunk_updates)).compile()
+        lambda: compiled.chunk.lower(spec, np.int32(compiled.learner.chunk_updates)).compile()
     )
     if compiled.slots == config.train.seeds:  # padded slots are dropped before evaluating
         eval_keys = seed_keys(config, EVAL_SEED_OFFSET)
         for mode in final_modes(config):
-            fn = evaluator(compiled.trainer, config.train.eval_episodes, mode)
+            fn = evaluator(compiled.learner, config.train.eval_episodes, mode)
             pool.submit(lambda fn=fn: fn.lower(spec.params, eval_keys).compile())
     return chunk
 
@@ -379,10 +395,18 @@ def final_modes(config: cfg.Config) -> tuple[str, str]:
     return ("greedy" if config.train.eval_greedy else "sample", "random")
 
 
-def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks):
+def periodic_due(config: cfg.Config, before: int, after: int) -> bool:
+    """Whether a chunk that took the run from ``before`` to ``after`` updates crossed a multiple of
+    ``train.eval_every`` (periodic evaluations run at the first chunk end at or past each)."""
+    every = config.train.eval_every
+    return bool(every) and after < config.num_updates and after // every > before // every
+
+
+def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after_chunks, on_chunk):
     keys = seed_keys(config, slots=compiled.slots)
     done = checkpoints.latest() or 0
-    chunk_updates = compiled.trainer.chunk_updates
+    learner = compiled.learner
+    chunk_updates = learner.chunk_updates
     start = time.perf_counter()
     with ThreadPoolExecutor(max_workers=3) as pool:
         # The chunk and the final evaluations compile while the initial state is built.
@@ -390,10 +414,12 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
         state = compiled.start(keys)
         chunk_fn = pending.result() if pending else None
     compile_seconds = time.perf_counter() - start
-    rows = []
+    rows: list[dict[str, Any]] = []
+    evals: list[dict[str, Any]] = []
     if done:
         state = checkpoints.restore(done, state)
         rows = [r for r in run.read_rows(METRICS) if int(r["update"]) <= done]
+        evals = [r for r in run.read_rows(EVAL) if r.get("phase") == "train" and int(r["update"]) <= done]
         log(f"resuming {run.path} from update {done}/{config.num_updates}")
     batch = config.algo.batch_steps
     bar = Progress(progress, config.num_updates * batch, done * batch, f"{preset or config.env.id}")
@@ -408,19 +434,30 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
             state, metrics = chunk_fn(state, active)
             metrics = {k: v[:, :length] for k, v in jax.device_get(real_seeds(config, metrics)).items()}
             run_seconds += time.perf_counter() - start
-            check_finite(metrics, done, checkpoints.latest())
+            check_finite(metrics, learner.finite_metrics, done, checkpoints.latest())
             rows.extend(metric_rows(config, metrics, done))
-            done += length
+            before, done = done, done + length
+            if periodic_due(config, before, done):
+                evals.extend(evaluation_rows(config, learner, real_seeds(config, state).params, done))
+                run.write_rows(EVAL, evals)
             run.write_rows(METRICS, rows)
             checkpoints.save(done, state)
             chunks += 1
             returns = metrics["episode_return"][:, -1]
             trained += length * batch * config.train.seeds
-            bar.update(
-                done * batch,
-                trained / max(run_seconds, 1e-9),
-                float(np.nanmean(returns)) if np.isfinite(returns).any() else math.nan,
-            )
+            speed = trained / max(run_seconds, 1e-9)
+            mean_return = float(np.nanmean(returns)) if np.isfinite(returns).any() else math.nan
+            bar.update(done * batch, speed, mean_return)
+            if on_chunk is not None:
+                on_chunk(
+                    {
+                        "update": done,
+                        "num_updates": config.num_updates,
+                        "env_steps": done * batch,
+                        "steps_per_second": speed,
+                        "return": mean_return,
+                    }
+                )
             if stop_after_chunks is not None and chunks >= stop_after_chunks and done < config.num_updates:
                 bar.close()
                 log(f"stopped at update {done}/{config.num_updates}; `marlax train {run.path}` resumes")
@@ -430,7 +467,7 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     previous = run.read_json(SUMMARY)
     if previous.get("finished"):
         return previous
-    summary = finish(config, run, preset, compiled.trainer, real_seeds(config, state), rows, log)
+    summary = finish(config, run, preset, learner, real_seeds(config, state), rows, evals, log)
     summary.update(
         compile_seconds=round(compile_seconds, 3),
         train_seconds=round(run_seconds, 3),
@@ -442,33 +479,65 @@ def _train(config, run, preset, compiled, checkpoints, progress, log, stop_after
     return summary
 
 
-def evaluator(trainer: algos.Trainer, num_episodes: int, mode: str) -> Callable:
+# Compiled evaluators per policy (the learner's), episode count and mode; weakly keyed, so they go
+# with the learner that built them.
+_EVALUATORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def evaluator(learner: Learner, num_episodes: int, mode: str) -> Callable:
     """The jitted, seed-vmapped ``(params [S, ...], keys [S, 2]) -> {name: [S, B]}`` of
-    :func:`~marlax.experiment.evaluate.episodes`, built once per trainer, episode count and
+    :func:`~marlax.experiment.evaluate.episodes`, built once per learner, episode count and
     mode (later calls reuse its compiled programs)."""
-    cache = trainer.compiled_cache
-    if ("eval", num_episodes, mode) not in cache:
-        cache["eval", num_episodes, mode] = jax.jit(
-            jax.vmap(lambda p, k: episodes(trainer, p, k, num_episodes, mode))
+    return policy_evaluator(learner.env, learner.policy, num_episodes, mode)
+
+
+def policy_evaluator(env: Any, policy: Any, num_episodes: int, mode: str) -> Callable:
+    """:func:`evaluator` for a world and a policy (no learner needed)."""
+    cache = _EVALUATORS.setdefault(policy, {})
+    if (id(env), num_episodes, mode) not in cache:
+        cache[id(env), num_episodes, mode] = jax.jit(
+            jax.vmap(lambda p, k: episodes(env, policy, p, k, num_episodes, mode))
         )
-    return cache["eval", num_episodes, mode]
+    return cache[id(env), num_episodes, mode]
 
 
 def evaluate(
-    config: cfg.Config, trainer: algos.Trainer, params: Any, num_episodes: int, mode: str
+    config: cfg.Config, learner: Learner, params: Any, num_episodes: int, mode: str
 ) -> dict[str, np.ndarray]:
     """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``)."""
+    return evaluate_policy(config, learner.env, learner.policy, params, num_episodes, mode)
+
+
+def evaluate_policy(
+    config: cfg.Config, env: Any, policy: Any, params: Any, num_episodes: int, mode: str
+) -> dict[str, np.ndarray]:
+    """:func:`evaluate` for a world and a policy (no learner needed)."""
     keys = seed_keys(config, EVAL_SEED_OFFSET, slots=jax.tree_util.tree_leaves(params)[0].shape[0])
-    return jax.device_get(evaluator(trainer, num_episodes, mode)(params, keys))
+    return jax.device_get(policy_evaluator(env, policy, num_episodes, mode)(params, keys))
 
 
-def eval_rows(config: cfg.Config, results: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:
+def evaluation_rows(config: cfg.Config, learner: Learner, params: Any, update: int) -> list[dict[str, Any]]:
+    """The periodic evaluation after ``update`` updates: the trained policy's mode, as ``eval.csv`` rows."""
+    mode = final_modes(config)[0]
+    results = {mode: evaluate(config, learner, params, config.train.eval_episodes, mode)}
+    return eval_rows(config, results, "train", update)
+
+
+def eval_rows(
+    config: cfg.Config, results: dict[str, dict[str, np.ndarray]], phase: str, update: int
+) -> list[dict[str, Any]]:
+    """``eval.csv`` rows: one per mode and seed, with the phase (``train``: periodic, ``final``),
+    the update count and env steps per seed, the return's mean and std over episodes and the mean
+    of every metric the world reports."""
     rows = []
     for mode, res in results.items():
         for s in range(config.train.seeds):
             row = {
                 "seed": config.train.seed + s,
                 "mode": mode,
+                "phase": phase,
+                "update": update,
+                "env_steps": update * config.algo.batch_steps,
                 "episodes": res["return"].shape[1],
                 "return_mean": float(res["return"][s].mean()),
                 "return_std": float(res["return"][s].std()),
@@ -478,15 +547,15 @@ def eval_rows(config: cfg.Config, results: dict[str, dict[str, np.ndarray]]) -> 
     return rows
 
 
-def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
+def finish(config, run, preset, learner, state, rows, evals, log) -> dict[str, Any]:
     """Evaluate the trained policy against uniform random actions; write eval.csv, plot, summary."""
     from marlax.analysis.plots import learning_curve
 
     mode, _ = final_modes(config)
     results = {
-        m: evaluate(config, trainer, state.params, config.train.eval_episodes, m) for m in final_modes(config)
+        m: evaluate(config, learner, state.params, config.train.eval_episodes, m) for m in final_modes(config)
     }
-    run.write_rows(EVAL, eval_rows(config, results))
+    run.write_rows(EVAL, evals + eval_rows(config, results, "final", config.num_updates))
     per_seed = results[mode]["return"].mean(axis=1)
     random_return = float(results["random"]["return"].mean())
     learning_curve(
@@ -500,7 +569,7 @@ def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
         "preset": preset,
         "env": config.env.id,
         "algo": config.algo.name,
-        "critic": config.algo.critic,
+        "network": config.network.kind,
         "sharing": config.sharing.scheme,
         "seeds": config.train.seeds,
         "updates": config.num_updates,
@@ -519,18 +588,8 @@ def finish(config, run, preset, trainer, state, rows, log) -> dict[str, Any]:
     return summary
 
 
-def load_run(run: RunDir) -> tuple[cfg.Config, str, Compiled, Any]:
-    """The config, compiled trainer and latest training state of a run directory."""
+def read_config(run: RunDir) -> tuple[cfg.Config, str]:
+    """The config and preset name a run directory was started with."""
     data = run.require_run().config()
     preset = data.pop("preset", "")
-    config = cfg.from_dict(data)
-    compiled = compile_trainer(config)
-    checkpoints = Checkpoints(run.checkpoints)
-    try:
-        latest = checkpoints.latest()
-        if latest is None:
-            raise MarlaxError(f"{str(run.path)!r} has no checkpoint yet; run `marlax train {run.path}` first")
-        state = checkpoints.restore(latest, compiled.start(seed_keys(config, slots=compiled.slots)))
-    finally:
-        checkpoints.close()
-    return config, preset, compiled, real_seeds(config, state)
+    return cfg.from_dict(data), preset

@@ -9,6 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from marlax import backend
+
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu}
 
 
@@ -39,8 +41,14 @@ _matmul.defvjp(_matmul_fwd, _matmul_bwd)
 
 def dense_dot(lhs, rhs, dimension_numbers, precision=None, preferred_element_type=None):
     """``lax.dot_general`` for ``nn.Dense`` (``[..., I] x [I, O]``) with a weight gradient that
-    XLA:CPU computes on its fast matrix-product path (:func:`_matmul_bwd`); the same values as
-    ``lax.dot_general`` up to float rounding (tested). Other contractions go to ``lax.dot_general``."""
+    XLA:CPU computes on its fast matrix-product path (:func:`_matmul_bwd`).
+
+    The trick is used on the CPU backend only (:func:`marlax.backend.on_cpu`, read at trace
+    time): it targets XLA:CPU's choice of matrix-product kernel and was measured faster there
+    alone, while on other backends the materialised transpose is an extra copy that no
+    measurement pays for, so they, like other contractions, get plain ``lax.dot_general``.
+    Both paths give the same values and gradients up to float rounding (tested).
+    """
     (lhs_contract, rhs_contract), batch = dimension_numbers
     if (
         rhs.ndim == 2
@@ -49,13 +57,14 @@ def dense_dot(lhs, rhs, dimension_numbers, precision=None, preferred_element_typ
         and batch == ((), ())
         and precision is None
         and preferred_element_type is None
+        and backend.on_cpu()
     ):
         return _matmul(lhs, rhs)
     return jax.lax.dot_general(lhs, rhs, dimension_numbers, precision, preferred_element_type)
 
 
 def Dense(features: int, **kwargs) -> nn.Dense:  # noqa: N802 (a layer constructor)
-    """``nn.Dense`` with :func:`dense_dot`."""
+    """``nn.Dense`` with :func:`dense_dot` (its CPU weight-gradient trick on the CPU backend only)."""
     return nn.Dense(features, dot_general=dense_dot, **kwargs)
 
 

@@ -1,33 +1,38 @@
-"""A multi-agent policy: actor and critic networks, K parameter sets, one assignment.
+"""A multi-agent policy: a registered network, its sharing assignment, and its action head.
 
-Parameters carry a leading ``K`` axis (one slice per parameter set). Agent ``i``
-uses set ``groups[i]``: the sets are gathered to ``[N, ...]`` and the network is
-vmapped over the agent axis, so one code path serves NoPS, FuPS and anything in
-between. With ``K = 1`` the shared network is applied to the whole batch
-directly, which is cheaper than a gather and a vmap.
+The network (:mod:`marlax.networks.base`) sees the whole team of a step and
+returns per-agent action parameters and values; the policy adds what every
+network shares: the one-hot agent id the scheme may append to each
+observation, the critic's input (the observation, or the global state with a
+one-hot id), the masked categorical or diagonal Gaussian head and sampling.
 
-The actor may be recurrent (``actor_gru > 0``). Every actor call then takes the
+The actor may be recurrent (``carry_size > 0``). Every actor call then takes the
 recurrent state ``carry [..., N, H]`` and ``first [...]`` (True where the
 observation opens an episode, which zeroes that state) and returns the next
 state; a feed-forward actor has ``H = 0`` and the same calls, so rollouts,
-evaluation and rendering have one code path. :meth:`sequence_dist` replays a
-whole rollout ``[T, B]`` from its starting state, which is how the learner
-back-propagates through time.
+evaluation and rendering have one code path. :meth:`Policy.sequence_params`
+replays a whole rollout ``[T, B]`` from its starting state, which is how a
+learner back-propagates through time.
+
+Observations given to a policy are the world's own (``env.step``'s ``obs``);
+the agent id, when the scheme asks for one, is appended here, so a policy
+loaded from a run acts on a world's observations directly.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
 from typing import Any
 
 import distrax
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
+from flax import struct
 
-from marlax.networks.mlp import Actor, Critic
+from marlax.envs.core import Entities, MultiAgentEnv
+from marlax.errors import MarlaxError
+from marlax.networks.base import Network, NetworkInputs
+from marlax.registry import NETWORKS
 from marlax.sharing.assignment import Assignment
 
 Params = Any
@@ -39,30 +44,42 @@ def masked_logits(logits: jax.Array, mask: jax.Array | None) -> jax.Array:
     return logits if mask is None else jnp.where(mask, logits, MASKED_LOGIT)
 
 
-@dataclasses.dataclass(frozen=True)
-class PolicyConfig:
-    """Static description of a policy's networks."""
+@struct.dataclass
+class PolicyOutput:
+    """What :meth:`Policy.apply` returns: the action distribution ``[..., N]`` (batch shape; events
+    ``[A]`` for a Gaussian), its logits or means ``[..., N, A]``, the values ``[..., N]`` and the
+    next recurrent state ``[..., N, H]``."""
 
-    obs_dim: int
-    action_dim: int
-    critic_dim: int
-    continuous: bool
-    actor_hidden: tuple[int, ...] = (64, 64)
-    critic_hidden: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
-    actor_gru: int = 0
+    dist: distrax.Distribution
+    logits: jax.Array
+    value: jax.Array
+    carry: jax.Array
 
 
 class Policy:
-    """Actor-critic with parameter sharing given by an :class:`Assignment`."""
+    """A network, its sharing assignment and its action head; pure ``init`` and ``apply``.
 
-    def __init__(self, config: PolicyConfig, assignment: Assignment):
-        self.config = config
+    Attributes:
+        network: the registered network (:class:`~marlax.networks.base.Network`).
+        assignment: agent -> parameter set, and whether an agent id is appended.
+        num_agents, action_dim, continuous: the action space (padded ``A``).
+        centralised: the critic reads the global state (with a one-hot id) instead of the
+            agent's observation.
+    """
+
+    def __init__(
+        self,
+        network: Network,
+        assignment: Assignment,
+        action_dim: int,
+        continuous: bool,
+        centralised: bool = False,
+    ):
+        self.network = network
         self.assignment = assignment
-        self.actor = Actor(
-            config.action_dim, config.actor_hidden, config.activation, config.continuous, config.actor_gru
-        )
-        self.critic = Critic(config.critic_hidden, config.activation)
+        self.action_dim = action_dim
+        self.continuous = continuous
+        self.centralised = centralised
 
     @property
     def num_agents(self) -> int:
@@ -70,92 +87,121 @@ class Policy:
 
     @property
     def recurrent(self) -> bool:
-        return self.config.actor_gru > 0
+        return self.network.carry_size > 0
+
+    @property
+    def needs_entities(self) -> bool:
+        """Whether the network reads the world's entities (callers then pass ``entities``)."""
+        return self.network.needs_entities
 
     def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> jax.Array:
         """Zero recurrent state ``[*batch_shape, N, H]`` (``H = 0`` for a feed-forward actor)."""
-        return jnp.zeros((*batch_shape, self.num_agents, self.config.actor_gru))
+        return jnp.zeros((*batch_shape, self.num_agents, self.network.carry_size))
 
     def init(self, key: jax.Array) -> dict[str, Params]:
-        """Fresh parameters ``{"actor": [K, ...], "critic": [K, ...]}``."""
-        k = self.assignment.num_sets
-        actor_key, critic_key = jax.random.split(key)
-        obs = jnp.zeros((self.config.obs_dim,))
-        carry = jnp.zeros((self.config.actor_gru,))
-        crit = jnp.zeros((self.config.critic_dim,))
-        actor = jax.vmap(self.actor.init, in_axes=(0, None, None, None))(
-            jax.random.split(actor_key, k), obs, carry, jnp.ones((1,))
-        )
-        critic = jax.vmap(self.critic.init, in_axes=(0, None))(jax.random.split(critic_key, k), crit)
-        return {"actor": actor, "critic": critic}
+        """Fresh parameters ``{"actor": ..., "critic": ...}``."""
+        return self.network.init(key)
 
-    def _per_agent(self, module: nn.Module, params: Params, *xs: jax.Array, method: Any = None) -> Any:
-        """Apply ``module`` (its ``method``, ``__call__`` by default) with each agent's parameter
-        set; every input is ``[..., N, F]``."""
-        apply = functools.partial(module.apply, method=method)
-        lead = xs[0].shape[:-1]
-        if self.assignment.num_sets == 1:
-            # One shared set: a plain 2-D matmul over all rows is faster on CPU than a
-            # dot_general with several batch dimensions.
-            shared = jax.tree_util.tree_map(lambda p: p[0], params)
-            rows = math.prod(lead)
-            out = apply(shared, *(x.reshape(rows, x.shape[-1]) for x in xs))
-            return jax.tree_util.tree_map(lambda o: o.reshape(*lead, *o.shape[1:]), out)
-        if not self.assignment.is_identity:
-            groups = jnp.asarray(self.assignment.groups)
-            params = jax.tree_util.tree_map(lambda p: p[groups], params)
-        axis = len(lead) - 1
-        return jax.vmap(apply, in_axes=(0, *(axis,) * len(xs)), out_axes=axis)(params, *xs)
+    def with_id(self, obs: jax.Array) -> jax.Array:
+        """``obs [..., N, D]`` with a one-hot agent id appended when the scheme asks for one."""
+        if not self.assignment.agent_id:
+            return obs
+        ids = jnp.broadcast_to(jnp.eye(self.num_agents, dtype=obs.dtype), (*obs.shape[:-1], self.num_agents))
+        return jnp.concatenate([obs, ids], axis=-1)
+
+    def critic_input(self, obs: jax.Array, global_state: jax.Array | None = None) -> jax.Array:
+        """``[..., N, C]``: the observation (with the agent id where the scheme appends it), or for a
+        centralised critic the global state ``[..., S]`` with a one-hot id."""
+        if not self.centralised:
+            return self.with_id(obs)
+        if global_state is None:
+            raise MarlaxError("a centralised critic needs the global state (pass state=env.global_state(s))")
+        n = obs.shape[-2]
+        state = jnp.broadcast_to(global_state[..., None, :], (*obs.shape[:-1], global_state.shape[-1]))
+        ids = jnp.broadcast_to(jnp.eye(n, dtype=obs.dtype), (*obs.shape[:-1], n))
+        return jnp.concatenate([state, ids], axis=-1)
 
     def step(
-        self, actor_params: Params, obs: jax.Array, carry: jax.Array, first: jax.Array
+        self,
+        actor_params: Params,
+        obs: jax.Array,
+        carry: jax.Array,
+        first: jax.Array,
+        entities: Entities | None = None,
     ) -> tuple[jax.Array, jax.Array, jax.Array]:
         """One actor step: ``obs [..., N, D]``, ``carry [..., N, H]``, ``first [...]`` ->
         logits or means ``[..., N, A]``, log-stds ``[..., N, A]``, next ``carry``."""
-        reset = jnp.broadcast_to(first[..., None, None], (*obs.shape[:-1], 1)).astype(obs.dtype)
-        return self._per_agent(self.actor, actor_params, obs, carry, reset)
+        return self.network.actor(actor_params, self.with_id(obs), carry, first, entities)
 
-    def action_params(self, actor_params: Params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def action_params(
+        self, actor_params: Params, obs: jax.Array, entities: Entities | None = None
+    ) -> tuple[jax.Array, jax.Array]:
         """``obs [..., N, D]`` -> logits or means and log-stds ``[..., N, A]`` (fresh recurrent state)."""
         lead = obs.shape[:-2]
-        out, log_std, _ = self.step(actor_params, obs, self.initial_carry(lead), jnp.ones(lead, bool))
+        out, log_std, _ = self.step(
+            actor_params, obs, self.initial_carry(lead), jnp.ones(lead, bool), entities
+        )
         return out, log_std
+
+    def sequence_params(
+        self,
+        actor_params: Params,
+        obs: jax.Array,
+        carry: jax.Array,
+        first: jax.Array,
+        entities: Entities | None = None,
+    ) -> tuple[jax.Array, jax.Array]:
+        """Logits or means and log-stds ``[T, B, N, A]`` of a rollout ``obs [T, B, N, D]``,
+        ``first [T, B]``, replayed from its starting state ``carry [B, N, H]`` (gradients flow
+        through time)."""
+        return self.network.actor_sequence(actor_params, self.with_id(obs), carry, first, entities)
+
+    def value(
+        self, critic_params: Params, critic_in: jax.Array, entities: Entities | None = None
+    ) -> jax.Array:
+        """``critic_in [..., N, C]`` (from :meth:`critic_input`) -> values ``[..., N]``."""
+        return self.network.critic(critic_params, critic_in, entities)
+
+    def apply(
+        self,
+        params: dict[str, Params],
+        obs: jax.Array,
+        mask: jax.Array | None = None,
+        entities: Entities | None = None,
+        carry: jax.Array | None = None,
+        state: jax.Array | None = None,
+        first: jax.Array | None = None,
+    ) -> PolicyOutput:
+        """The action distribution and values for ``obs [..., N, D]`` (a world's observations).
+
+        ``mask [..., N, A]``: the actions each agent has (None: all). ``entities``: the world's
+        entities, for networks that read them. ``carry [..., N, H]``: a recurrent actor's state
+        (None: a fresh one; ``first`` then defaults to True, else False). ``state [..., S]``: the
+        global state, which a centralised critic needs.
+        """
+        lead = obs.shape[:-2]
+        if carry is None:
+            carry = self.initial_carry(lead)
+            first = jnp.ones(lead, bool) if first is None else first
+        first = jnp.zeros(lead, bool) if first is None else first
+        out, log_std, carry = self.step(params["actor"], obs, carry, first, entities)
+        value = self.value(params["critic"], self.critic_input(obs, state), entities)
+        return PolicyOutput(self.distribution(out, log_std, mask), out, value, carry)
 
     def distribution(
         self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None
     ) -> distrax.Distribution:
         """The action distribution: masked categorical, or diagonal Gaussian."""
-        if self.config.continuous:
+        if self.continuous:
             return distrax.MultivariateNormalDiag(out, jnp.exp(log_std))
         return distrax.Categorical(logits=masked_logits(out, mask))
 
-    def dist(self, actor_params: Params, obs: jax.Array, mask: jax.Array | None) -> distrax.Distribution:
+    def dist(
+        self, actor_params: Params, obs: jax.Array, mask: jax.Array | None, entities: Entities | None = None
+    ) -> distrax.Distribution:
         """Action distribution for ``obs [..., N, D]`` with ``mask [..., N, A]`` (fresh recurrent state)."""
-        out, log_std = self.action_params(actor_params, obs)
+        out, log_std = self.action_params(actor_params, obs, entities)
         return self.distribution(out, log_std, mask)
-
-    def sequence_params(
-        self, actor_params: Params, obs: jax.Array, carry: jax.Array, first: jax.Array
-    ) -> tuple[jax.Array, jax.Array]:
-        """Logits or means and log-stds ``[T, B, N, A]`` of a rollout ``obs [T, B, N, D]``,
-        ``first [T, B]``, replayed from its starting state ``carry [B, N, H]`` (gradients flow
-        through time).
-
-        Only the recurrence runs step by step; the MLP, the GRU's input products and the
-        output layer each run once on all ``T * B`` rows.
-        """
-        encoded = self._per_agent(self.actor, actor_params, obs, method=Actor.encode)  # [T, B, N, 3H]
-        if not self.recurrent:
-            return self._per_agent(self.actor, actor_params, encoded, method=Actor.head)
-        resets = jnp.broadcast_to(first[..., None, None], (*obs.shape[:-1], 1)).astype(obs.dtype)
-
-        def body(h, inputs):
-            x, reset = inputs
-            h = self._per_agent(self.actor, actor_params, h, x, reset, method=Actor.recur)
-            return h, h
-
-        _, states = jax.lax.scan(body, carry, (encoded, resets))  # [T, B, N, H]
-        return self._per_agent(self.actor, actor_params, states, method=Actor.head)
 
     def sequence_dist(
         self,
@@ -176,7 +222,7 @@ class Policy:
         Discrete heads compute one log-softmax for both (what the learner's loss
         needs at every gradient step); it equals the masked categorical's values.
         """
-        if self.config.continuous:
+        if self.continuous:
             dist = self.distribution(out, log_std, mask)
             return dist.log_prob(action), dist.entropy()
         log_p = jax.nn.log_softmax(masked_logits(out, mask))
@@ -190,15 +236,15 @@ class Policy:
         A rollout draws the noise of all its steps in one call, outside its loop: one large
         random-number kernel instead of one small one (and its key splitting) per step.
         """
-        shape = (*batch_shape, self.num_agents, self.config.action_dim)
-        return jax.random.normal(key, shape) if self.config.continuous else jax.random.gumbel(key, shape)
+        shape = (*batch_shape, self.num_agents, self.action_dim)
+        return jax.random.normal(key, shape) if self.continuous else jax.random.gumbel(key, shape)
 
     def sample_with_noise(
         self, out: jax.Array, log_std: jax.Array, mask: jax.Array | None, noise: jax.Array
     ) -> tuple[jax.Array, jax.Array]:
         """Actions ``[..., N]`` (or ``[..., N, A]``) drawn with :meth:`sampling_noise` ``[..., N, A]``,
         and their log-probabilities ``[..., N]``; the same distribution as :meth:`distribution`."""
-        if self.config.continuous:
+        if self.continuous:
             action = out + jnp.exp(log_std) * noise
         else:
             action = jnp.argmax(masked_logits(out, mask) + noise, axis=-1).astype(jnp.int32)
@@ -213,23 +259,69 @@ class Policy:
         carry: jax.Array,
         first: jax.Array,
         greedy: bool = False,
+        entities: Entities | None = None,
     ) -> tuple[jax.Array, jax.Array]:
         """Actions ``[..., N]`` (or ``[..., N, A]``), sampled or most likely, and the next ``carry``."""
-        out, log_std, carry = self.step(actor_params, obs, carry, first)
+        out, log_std, carry = self.step(actor_params, obs, carry, first, entities)
         if greedy:
             return self.most_likely(out, mask), carry
         return self.distribution(out, log_std, mask).sample(seed=key), carry
 
     def most_likely(self, out: jax.Array, mask: jax.Array | None) -> jax.Array:
         """Argmax of masked logits, or the Gaussian mean ``out`` itself."""
-        if self.config.continuous:
+        if self.continuous:
             return out
         return jnp.argmax(masked_logits(out, mask), axis=-1).astype(jnp.int32)
 
-    def value(self, critic_params: Params, critic_in: jax.Array) -> jax.Array:
-        """``critic_in [..., N, C]`` -> values ``[..., N]``."""
-        return self._per_agent(self.critic, critic_params, critic_in)
-
-    def greedy(self, actor_params: Params, obs: jax.Array, mask: jax.Array | None) -> jax.Array:
+    def greedy(
+        self, actor_params: Params, obs: jax.Array, mask: jax.Array | None, entities: Entities | None = None
+    ) -> jax.Array:
         """Most likely action (fresh recurrent state): argmax of masked logits, or the Gaussian mean."""
-        return self.most_likely(self.action_params(actor_params, obs)[0], mask)
+        return self.most_likely(self.action_params(actor_params, obs, entities)[0], mask)
+
+
+def build(env: MultiAgentEnv, network: Any, assignment: Assignment, centralised: bool = False) -> Policy:
+    """The policy for world ``env`` with network config ``network`` (a registered kind's section,
+    e.g. :class:`~marlax.networks.per_agent.MLPConfig`), ``assignment`` and the critic input."""
+    spec = env.spec
+    entry = NETWORKS.get(network.kind)
+    obs_dim = spec.obs_dim + (spec.num_agents if assignment.agent_id else 0)
+    critic_dim = spec.state_dim + spec.num_agents if centralised else obs_dim
+    inputs = NetworkInputs(env, obs_dim, spec.action_dim, critic_dim, not spec.discrete, assignment)
+    net = entry.build(network, inputs)
+    check = getattr(net, "check_sharing", None)
+    if check is not None:
+        check(assignment)
+    return Policy(net, assignment, spec.action_dim, not spec.discrete, centralised)
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyConfig:
+    """Sizes of an MLP policy built without a world (:func:`mlp_policy`); ``obs_dim`` is the
+    network's input size (agent id included)."""
+
+    obs_dim: int
+    action_dim: int
+    critic_dim: int
+    continuous: bool
+    actor_hidden: tuple[int, ...] = (64, 64)
+    critic_hidden: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    actor_gru: int = 0
+
+
+def mlp_policy(config: PolicyConfig, assignment: Assignment) -> Policy:
+    """A per-agent MLP policy of the given sizes, with no world behind it (tests, tools)."""
+    from marlax.networks.per_agent import MLPConfig
+    from marlax.networks.per_agent import build as build_mlp
+
+    options = MLPConfig(
+        actor_hidden=config.actor_hidden,
+        critic_hidden=config.critic_hidden,
+        activation=config.activation,  # type: ignore[arg-type]
+        actor_gru=config.actor_gru,
+    )
+    inputs = NetworkInputs(
+        None, config.obs_dim, config.action_dim, config.critic_dim, config.continuous, assignment
+    )  # type: ignore[arg-type]
+    return Policy(build_mlp(options, inputs), assignment, config.action_dim, config.continuous)

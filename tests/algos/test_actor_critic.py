@@ -3,15 +3,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlax.algos.actor_critic import Batch, RunnerState, ValueNorm
-from marlax.experiment.runner import compile_trainer, resolve
-from tests.experiment.tiny import TINY
+from marlax.algos.actor_critic import Batch, ActorCriticState, ValueNorm
+from marlax.experiment.runner import compile_learner, resolve
+from tests.experiment.tiny import tiny
 
 
 def trainer(*overrides):
-    """A one-seed trainer: its functions are called as they are, not over a seed axis."""
-    config, _ = resolve(None, TINY + ["algo.gamma=0.5", "algo.gae_lambda=1.0", *overrides], seeds=1)
-    return compile_trainer(config).trainer
+    """A one-seed learner: its functions are called as they are, not over a seed axis."""
+    lam = [] if "algo.name=a2c" in overrides else ["algo.gae_lambda=1.0"]
+    config, _ = resolve(None, tiny("algo.gamma=0.5", *lam, *overrides), seeds=1)
+    return compile_learner(config).learner
 
 
 def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
@@ -38,13 +39,13 @@ def fake_batch(t, e, n, reward, terminated, truncated, value, final_value):
 def test_advantages_bootstrap_on_truncation_not_termination(monkeypatch):
     tr = trainer()
     # The critic "network" reads its value straight from the input's last feature.
-    monkeypatch.setattr(tr.policy, "value", lambda params, x: x[..., -1])
+    monkeypatch.setattr(tr.policy, "value", lambda params, x, entities=None: x[..., -1])
     monkeypatch.setattr(tr.vec, "global_state", lambda state: jnp.zeros((1, 1)))
     value = jnp.full((2, 1, 1), 10.0)
     final_value = jnp.full((2, 1, 1), 4.0)
     reward = jnp.ones((2, 1, 1))
     last_obs = jnp.full((1, 1, 1), 8.0)
-    runner = RunnerState(None, None, None, last_obs, ValueNorm.create(), None, None, None, None)
+    runner = ActorCriticState(None, None, None, last_obs, ValueNorm.create(), None, None, None, None)
     runner = runner.replace(params={"critic": None})
     for term, trunc, expected_target in [
         ((True, False), (False, False), 1.0),  # step 0 terminates: no bootstrap
@@ -83,6 +84,10 @@ def test_every_variant_updates_and_stays_finite(overrides):
         assert np.isfinite(float(metrics[key])), key
     moved = jax.tree_util.tree_map(lambda a, b: bool(jnp.any(a != b)), state.params, new.params)
     assert all(jax.tree_util.tree_leaves(moved["critic"]))
+    # The actor learns too: every layer of it moves (the Gaussian log-std only where it is used).
+    actor = moved["actor"]["params"]
+    assert all(all(jax.tree_util.tree_leaves(layer)) for name, layer in actor.items() if name != "log_std")
+    assert actor["log_std"] == ("env.options.continuous_actions=true" in overrides)
     assert int(new.update) == 1
 
 

@@ -82,17 +82,77 @@ def test_spec():
     assert marlax.make("base_goal-v0", observation="critic").spec.obs_dim == 3
 
 
-def test_bad_options():
-    with pytest.raises(MarlaxError, match="task"):
-        marlax.make("base_goal_continuous-v0", task="sideways")
-    with pytest.raises(MarlaxError, match="observation"):
-        marlax.make("base_goal-v0", observation="pixels")
-    with pytest.raises(MarlaxError, match="bases"):
-        marlax.make("base_goal-v0", bases=[[1, 1]])
-    with pytest.raises(MarlaxError, match="goals"):
-        marlax.make("base_goal-v0", goals=[[1, 1], [40, 1]])
-    with pytest.raises(MarlaxError, match="num_headings"):
-        marlax.make("base_goal_continuous-v0", num_headings=6)
+# One impossible option combination per rule, for the grid ("base_goal-v0") or the arena
+# ("base_goal_continuous-v0"), with what the one-line error must say.
+BAD_OPTIONS = {
+    "unknown_task": ("base_goal_continuous-v0", dict(task="sideways"), "task 'sideways' is not one of"),
+    "unknown_observation": ("base_goal-v0", dict(observation="pixels"), "observation 'pixels' is not one of"),
+    "one_base": ("base_goal-v0", dict(bases=[[1, 1]]), r"bases must be two \(x, y\) pairs"),
+    "goal_off_grid": ("base_goal-v0", dict(goals=[[1, 1], [40, 1]]), r"goals .* must lie in \[0, 29\]"),
+    "landmark_off_arena": (
+        "base_goal_continuous-v0",
+        dict(landmarks=[[1, 1], [401, 1]]),
+        r"landmarks .* must lie in \[0, 400\]",
+    ),
+    "tiny_grid": ("base_goal-v0", dict(size=1), "size must be at least 2, got 1"),
+    "empty_arena": ("base_goal_continuous-v0", dict(size=0.0), "size must be positive, got 0"),
+    "no_steps": ("base_goal-v0", dict(max_steps=0), "max_steps must be at least 1, got 0"),
+    "no_goal_radius": (
+        "base_goal-v0",
+        dict(goal_radius=0.0),
+        "goal_radius and collision_radius must be positive",
+    ),
+    "no_collision_radius": (
+        "base_goal_continuous-v0",
+        dict(collision_radius=-1.0),
+        "success_radius and collision_radius must be positive, got 5, -1",
+    ),
+    "negative_noise": ("base_goal_continuous-v0", dict(move_noise=-1.0), "must be at least 0, got 0, -1"),
+    "six_headings": ("base_goal_continuous-v0", dict(num_headings=6), "num_headings must be 4 or 8, got 6"),
+    "no_speeds": ("base_goal_continuous-v0", dict(speeds=()), "speeds must be positive"),
+    "negative_speed": ("base_goal_continuous-v0", dict(speeds=(10.0, -1.0)), "speeds must be positive"),
+    "speed_beyond_the_arena": (
+        "base_goal_continuous-v0",
+        dict(speeds=(500.0,)),
+        r"at most size 400 \(a longer move always leaves the arena\)",
+    ),
+    "bases_on_one_cell": (
+        "base_goal-v0",
+        dict(bases=[[3, 3], [3, 3]]),
+        "outbound task starts the robots on the bases, 0 apart: closer than the collision radius 1",
+    ),
+    "return_from_touching_landmarks": (
+        "base_goal_continuous-v0",
+        dict(task="return", landmarks=[[200.0, 200.0], [205.0, 200.0]]),
+        "return task starts the robots on the landmarks, 5 apart: closer than the collision radius 10",
+    ),
+    "goals_too_close_to_share": (
+        "base_goal-v0",
+        dict(goals=[[5, 5], [5, 5]], goal_radius=0.5),
+        r"targets \(the goals\) cannot both be reached without a collision",
+    ),
+    "landmarks_too_close_to_share": (
+        "base_goal_continuous-v0",
+        dict(landmarks=[[200.0, 200.0], [205.0, 200.0]], success_radius=2.0),
+        "robots within success_radius 2 of each are less than 9 apart, inside the collision radius 10",
+    ),
+}
+
+
+@pytest.mark.parametrize("env_id, options, match", list(BAD_OPTIONS.values()), ids=list(BAD_OPTIONS))
+def test_bad_options(env_id, options, match):
+    with pytest.raises(MarlaxError, match=match) as err:
+        marlax.make(env_id, **options)
+    assert "\n" not in str(err.value)
+
+
+def test_close_targets_that_can_be_shared_are_allowed():
+    """Targets close together are fine while robots can hold both without colliding: goals on one
+    cell (two neighbouring cells lie within the radius 2), neighbouring goals with radius 0.5 (each
+    robot on its own), landmarks 5 px apart with the default success radius (robots up to 15 apart)."""
+    assert marlax.make("base_goal-v0", goals=[[5, 5], [5, 5]]).spec.num_agents == 2
+    marlax.make("base_goal-v0", goals=[[5, 5], [6, 5]], goal_radius=0.5)  # each robot on its own goal
+    marlax.make("base_goal_continuous-v0", landmarks=[[200.0, 200.0], [205.0, 200.0]])
 
 
 def test_table1_and_critic_features_at_the_start():

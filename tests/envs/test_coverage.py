@@ -89,15 +89,33 @@ def test_spec_and_observation_sizes():
     assert cov.AreaCoverage(observation="egocentric", crop_radius=2).spec.obs_dim == 25
 
 
-def test_bad_options():
-    with pytest.raises(MarlaxError, match="observation"):
-        marlax.make("coverage-v0", observation="topdown")
-    with pytest.raises(MarlaxError, match="wall_density"):
-        marlax.make("coverage-v0", wall_density=1.0)
-    with pytest.raises(MarlaxError, match="do not fit"):
-        marlax.make("coverage-v0", height=2, width=2, num_agents=4)
-    with pytest.raises(MarlaxError, match="view_width"):
-        marlax.make("coverage-v0", view_width=2)
+# One impossible option combination per rule, with what the one-line error must say.
+BAD_OPTIONS = {
+    "empty_grid": (dict(height=0), "height and width must be at least 1, got 0x5"),
+    "no_agents": (dict(num_agents=0), "num_agents must be at least 1, got 0"),
+    "all_walls": (dict(wall_density=1.0), r"wall_density must be in \[0, 1\), got 1.0"),
+    "negative_walls": (dict(wall_density=-0.1), r"wall_density must be in \[0, 1\), got -0.1"),
+    "more_agents_than_free_tiles": (
+        dict(height=2, width=2, num_agents=4),
+        "4 agents do not fit on 2x2 with 1 walls; lower num_agents or wall_density",
+    ),
+    "unknown_observation": (
+        dict(observation="topdown"),
+        "observation 'topdown' is not one of cone, egocentric",
+    ),
+    "negative_view_depth": (dict(view_depth=-1), "view_depth must be at least 0, got -1"),
+    "even_view_width": (dict(view_width=2), "view_width must be a positive odd number, got 2"),
+    "negative_crop": (dict(crop_radius=-1), r"crop_radius must be at least 0 \(0: whole grid\), got -1"),
+    "no_steps": (dict(max_steps=0), "max_steps must be at least 1, got 0"),
+    "negative_map_seed": (dict(map_seed=-1), "map_seed must be at least 0, got -1"),
+}
+
+
+@pytest.mark.parametrize("options, match", list(BAD_OPTIONS.values()), ids=list(BAD_OPTIONS))
+def test_bad_options(options, match):
+    with pytest.raises(MarlaxError, match=match) as err:
+        marlax.make("coverage-v0", **options)
+    assert "\n" not in str(err.value)
 
 
 def test_forward_turns_and_new_tile_reward():

@@ -634,3 +634,87 @@ def test_entities_hold_agents_then_food_with_levels():
     np.testing.assert_array_equal(ent.kind, [0, 0, 1, 1, 1])
     np.testing.assert_array_equal(ent.feat[:, 0], [1, 2, 2, 0, 3])
     np.testing.assert_array_equal(ent.present, [True, True, True, False, True])  # the eaten slot is absent
+
+
+# Bad input that still trains: more food than fits, and episodes with no food at all.
+def test_agents_must_leave_a_cell_for_food():
+    """Agents on every cell leave no cell food could ever spawn on: a one-line error at make."""
+    with pytest.raises(MarlaxError, match=r"num_agents must be in 1\.\.8 for a 3x3 grid .*got 9"):
+        marlax.make("lbf-v0", size=3, num_agents=9)
+    with pytest.raises(MarlaxError, match=r"num_agents must be in 1\.\.19 for a 4x5 grid"):
+        marlax.make("lbf-v0", size=4, cols=5, num_agents=20)
+    assert marlax.make("lbf-v0", size=3, num_agents=8).n == 8  # food spawns when the free cell is the centre
+
+
+def test_more_food_than_fits_is_absent_food():
+    """``num_food=100`` on the default 8x8 grid builds, resets and steps: the items that find no cell
+    are empty slots (at most 9 fit), seen as ``(-1, -1, 0)``, and the episode runs as usual."""
+    env = marlax.make("lbf-v0", num_food=100)
+    assert env.spec.obs_dim == 3 * 100 + 3 * 2 and env.max_placed == 9
+    keys = jax.random.split(jax.random.PRNGKey(0), 64)
+    obs, states = jax.jit(jax.vmap(env.reset))(keys)
+    states = jax.tree_util.tree_map(np.asarray, states)
+    placed = (states.food_level > 0).sum(-1)
+    assert placed.min() >= 1 and placed.max() <= 9, placed
+    assert np.all(states.food_level[:, 9:] == 0)
+    for i in range(len(keys)):
+        check_spawn(jax.tree_util.tree_map(lambda x, i=i: x[i], states), env)
+    food_obs = np.asarray(obs)[:, :, : 3 * 100].reshape(64, 2, 100, 3)
+    # Full sight: each agent sees every item, in the first slots; the others are empty.
+    seen = np.broadcast_to(np.arange(100) < placed[:, None, None], food_obs.shape[:-1])
+    assert np.all(food_obs[~seen] == [-1.0, -1.0, 0.0]) and np.all(food_obs[seen][:, 2] >= 1)
+    actions = jnp.zeros((64, 2), jnp.int32)
+    _, new, reward, terminated, truncated, info = jax.jit(jax.vmap(env.step))(keys, states, actions)
+    assert not np.any(terminated) and not np.any(truncated)
+    np.testing.assert_array_equal(np.asarray(reward), 0.0)
+    np.testing.assert_array_equal(np.asarray(info["collected_fraction"]), 0.0)
+
+
+def test_the_placement_bound_changes_no_reset():
+    """Placing at most ``max_placed`` items gives the resets that trying every slot gives."""
+    capped = LevelBasedForaging(size=5, num_agents=2, num_food=12)
+    uncapped = LevelBasedForaging(size=5, num_agents=2, num_food=12)
+    uncapped.max_placed = uncapped.f
+    assert capped.max_placed == 4  # a 3x3 interior: four 2x2 blocks
+    keys = jax.random.split(jax.random.PRNGKey(1), 256)
+    ours = jax.jit(jax.vmap(capped.reset))(keys)
+    every = jax.jit(jax.vmap(uncapped.reset))(keys)
+    for a, b in zip(jax.tree_util.tree_leaves(ours), jax.tree_util.tree_leaves(every), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert (np.asarray(ours[1].food_level) > 0).sum(-1).max() >= 2
+
+
+def test_an_episode_without_food_ends_at_its_first_step():
+    """With one free cell (3x3, 8 agents) food spawns only when that cell is the centre; every other
+    reset has no food, and its episode terminates at the first step with no reward. Batched
+    auto-reset keeps stepping such episodes (nothing hangs)."""
+    env = marlax.make("lbf-v0", size=3, num_agents=8, num_food=5)
+    keys = jax.random.split(jax.random.PRNGKey(2), 64)
+    _, states = jax.jit(jax.vmap(env.reset))(keys)
+    level = np.asarray(states.food_level)
+    none = (level == 0).all(-1)
+    assert 0 < none.sum() < 64 and np.all((level > 0).sum(-1) <= 1)
+    assert np.all(np.asarray(states.food_total)[none] == 0)
+    actions = jnp.zeros((64, 8), jnp.int32)
+    obs, _, reward, terminated, truncated, info = jax.jit(jax.vmap(env.step))(keys, states, actions)
+    np.testing.assert_array_equal(np.asarray(terminated), none)
+    assert not np.any(truncated) and np.all(np.isfinite(np.asarray(obs)))
+    np.testing.assert_array_equal(np.asarray(reward), 0.0)
+    assert np.all(np.isfinite(np.asarray(info["collected_fraction"])))
+
+    from marlax.envs.wrappers import VecEnv
+
+    vec = VecEnv(env, 8, reset_slots=2)
+
+    def run(key):
+        obs, state = vec.reset(key)
+
+        def body(state, k):
+            _, state, _, terminated, _, _ = vec.step(k, state, jnp.zeros((8, 8), jnp.int32))
+            return state, terminated
+
+        return jax.lax.scan(body, state, jax.random.split(key, 6))
+
+    final, terminated = jax.jit(run)(jax.random.PRNGKey(3))
+    assert np.asarray(terminated).mean() > 0.5  # most steps end an episode, and each is reset
+    assert np.all(np.asarray(final.step) <= 6)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from marlax.envs.particle import physics
+from tests.reference_packages import require
 
-core = pytest.importorskip("mpe2._mpe_utils.core")
+core = require("mpe2._mpe_utils.core")
 
 # Four agents and three landmarks with mixed sizes, colliders, accelerations and speed caps.
 SIZE = [0.05, 0.15, 0.1, 0.075, 0.2, 0.05, 0.1]

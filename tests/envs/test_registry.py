@@ -10,6 +10,23 @@ from tests.envs.conformance import check_env
 SMALL = {
     "simple_spread-v3": {"num_agents": 2, "max_cycles": 6},
     "simple_tag-v3": {"num_good": 1, "num_adversaries": 2, "num_obstacles": 1, "max_cycles": 6},
+    # The v4 worlds run with the termination rule and partial observability (compact / masked) on.
+    "simple_spread-v4": {
+        "num_agents": 2,
+        "max_cycles": 6,
+        "terminate_on_success": True,
+        "radius": 1.0,
+        "num_agent_neighbors": 1,
+    },
+    "simple_tag-v4": {
+        "num_good": 1,
+        "num_adversaries": 2,
+        "num_obstacles": 1,
+        "max_cycles": 6,
+        "terminate_on_success": True,
+        "num_agent_neighbors": 1,
+        "knn_mode": "masked",
+    },
     "bps-v0": {"groups": [2, 1], "max_cycles": 6},
     "bps_h-v0": {"groups": [2, 1], "max_cycles": 6},
     "lbf-v0": {"size": 5, "num_agents": 2, "num_food": 2, "max_steps": 8},
@@ -21,14 +38,18 @@ SMALL = {
 }
 
 
-@pytest.mark.parametrize("env_id", sorted(marlax.registered()))
+# Adapted JaxMARL worlds pass the same check in tests/interop (their compilation is costly).
+IDS = [i for i in marlax.registered() if not i.startswith("jaxmarl/")]
+
+
+@pytest.mark.parametrize("env_id", sorted(IDS))
 def test_registered_world_conforms(env_id):
     options = SMALL.get(env_id, {})
     check_env(marlax.make(env_id, **options))
 
 
 def test_every_world_has_a_small_config():
-    assert set(marlax.registered()) <= set(SMALL), "add the new world to SMALL"
+    assert set(IDS) <= set(SMALL), "add the new world to SMALL"
 
 
 def test_unknown_ids_and_options_are_clear_errors():
@@ -38,3 +59,13 @@ def test_unknown_ids_and_options_are_clear_errors():
         marlax.make("simple_spread-v3", num_agent=3)
     with pytest.raises(MarlaxError, match="expected an integer"):
         marlax.make("simple_spread-v3", num_agents="three")
+
+
+def test_options_show_the_registered_defaults():
+    from marlax.envs.core import env_options
+
+    assert env_options("simple_spread-v4")["version"].default == 4
+    assert env_options("simple_spread-v3")["version"].default == 3
+    assert env_options("simple_tag-v4")["version"].default == 4
+    assert env_options("crware-v0")["num_colours"].default == 2
+    assert marlax.make("simple_tag-v4").spec.name == "simple_tag-v4"

@@ -32,8 +32,9 @@ import marlax
 from marlax.envs.grid.rware import FORWARD, LEFT, NOOP, TOGGLE_LOAD, Warehouse, WarehouseState
 from marlax.errors import MarlaxError
 from marlax.interop.rware_reference import rware_state
+from tests.reference_packages import require
 
-rware = pytest.importorskip("rware.warehouse")
+rware = require("rware.warehouse")
 RefWarehouse, RewardType, Direction = rware.Warehouse, rware.RewardType, rware.Direction
 UP, DOWN, LEFTD, RIGHTD = Direction.UP, Direction.DOWN, Direction.LEFT, Direction.RIGHT
 
@@ -550,21 +551,36 @@ def test_layout_sizes_match_reference():
         np.testing.assert_array_equal(env.goals, np.asarray(ref.goals))
 
 
-BAD_OPTIONS = [
-    dict(layout="huge"),
-    dict(num_colours=5, num_agents=8),
-    dict(num_colours=3),
-    dict(request_queue_size=32),
-    dict(reward_type="shared"),
-    dict(shelf_columns=4),
-    dict(sensor_range=-1),
-]
+# One impossible option combination per rule (tiny: an 11 x 10 grid, 32 shelves), with what the
+# one-line error must say.
+BAD_OPTIONS = {
+    "unknown_layout": (dict(layout="huge"), "layout 'huge' is unknown; allowed: tiny"),
+    "even_columns": (dict(shelf_columns=4), "an odd shelf_columns >= 1"),
+    "no_shelf_rows": (dict(shelf_rows=-1), "shelf_rows >= 1"),
+    "flat_shelves": (dict(column_height=0), "column_height >= 1"),
+    "unknown_reward": (dict(reward_type="shared"), "reward_type 'shared' is unknown; allowed: individual"),
+    "no_agents": (dict(num_agents=0), r"num_agents must be in 1\.\.110 .*got 0"),
+    "more_agents_than_cells": (dict(num_agents=111), r"num_agents must be in 1\.\.110 .*got 111"),
+    "queue_of_all_shelves": (dict(request_queue_size=32), r"request_queue_size must be in 1\.\.31 .*got 32$"),
+    "negative_queue": (dict(request_queue_size=-1), r"request_queue_size must be in 1\.\.31 .*got -1$"),
+    "default_queue_of_too_many_agents": (
+        dict(num_agents=40),
+        r"request_queue_size must be in 1\.\.31 .*got 0 \(one request per agent: 40\)",
+    ),
+    "negative_sensor_range": (dict(sensor_range=-1), "sensor_range must be >= 0, got -1"),
+    "negative_max_steps": (dict(max_steps=-1), r"must be >= 0 \(0: no limit\), got -1, 0"),
+    "negative_inactivity": (dict(max_inactivity_steps=-2), r"must be >= 0 \(0: no limit\), got 500, -2"),
+    "five_colours": (dict(num_colours=5, num_agents=8), r"num_colours must be in 1\.\.4 .*got 5"),
+    "more_colours_than_agents": (dict(num_colours=3), r"num_colours must be in 1\.\.2 .*got 3"),
+    "no_colours": (dict(num_colours=0), r"num_colours must be in 1\.\.2 .*got 0"),
+}
 
 
-@pytest.mark.parametrize("options", BAD_OPTIONS)
-def test_bad_options(options):
-    with pytest.raises(MarlaxError):
+@pytest.mark.parametrize("options, match", list(BAD_OPTIONS.values()), ids=list(BAD_OPTIONS))
+def test_bad_options(options, match):
+    with pytest.raises(MarlaxError, match=match) as err:
         marlax.make("rware-v0", **options)
+    assert "\n" not in str(err.value)
 
 
 def test_presets():

@@ -1,4 +1,11 @@
-"""simple_tag-v3: conformance, parity with mpe2 simple_tag_v3, rewards and padding."""
+"""simple_tag-v3/-v4: parity with mpe2 1.2.0's simple_tag_v4, the episode-end rules, rewards and padding.
+
+mpe2 1.2.0 ships only ``simple_tag_v4``. Without ``terminate_on_success`` v3
+and v4 are the same scenario, so the v3 world is checked against it directly;
+with it they differ only when success comes on the last cycle (v3:
+truncated, v4: terminated), which ``test_last_cycle_success_v3_v4`` checks
+transition by transition.
+"""
 
 import jax
 import jax.numpy as jnp
@@ -9,12 +16,37 @@ import marlax
 from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.simple_tag import boundary_penalty
 from marlax.errors import MarlaxError
-from tests.envs.mpe2_parity import marlax_episodes, marlax_transitions, reference_episodes, worst_errors
+from tests.envs.mpe2_parity import (
+    assert_same_episode_ends,
+    marlax_episodes,
+    marlax_transitions,
+    reference_episodes,
+    reference_transitions,
+    worst_errors,
+)
+from tests.reference_packages import require
 
-simple_tag_v3 = pytest.importorskip("mpe2.simple_tag_v3")
+simple_tag_v4 = require("mpe2.simple_tag_v4")
 
 SEEDS = range(12)
 STEPS = 25
+
+
+def check_episodes(options, version, seeds):
+    """Whole float64 episodes: equal observations (true sizes, zero padding), rewards, states and ends."""
+    ref = simple_tag_v4.parallel_env(**options)
+    ep = reference_episodes(ref, seeds, STEPS, options.get("continuous_actions", False), version=version)
+    assert ep.env.spec.name == f"simple_tag-v{version}"
+    assert ep.env.spec.obs_sizes == tuple(ref.observation_space(a).shape[0] for a in ref.possible_agents)
+    with jax.enable_x64(True):
+        got = marlax_episodes(ep, jnp.float64)
+    err = worst_errors(ep, got)
+    assert max(err.values()) < 1e-5, err
+    assert_same_episode_ends(ep, got)
+    # The padding of good agents' rows is zero (the reference rows were zero-padded too).
+    sizes = ep.env.spec.obs_sizes
+    assert np.all(got["obs"][:, :, sizes.index(min(sizes)) :, min(sizes) :] == 0)
+    return ep, got
 
 
 @pytest.mark.parametrize(
@@ -26,37 +58,90 @@ STEPS = 25
     ],
     ids=["discrete", "continuous", "2good-4adv-3obst"],
 )
-def test_parity_with_mpe2(options):
+def test_v3_parity_with_mpe2(options):
     """Same states, same actions: equal observations (true sizes, zero padding), rewards, states.
 
     Checked in float64 (``jax.enable_x64``); what remains is mpe2 rounding its
     observations to float32.
     """
-    ref = simple_tag_v3.parallel_env(**options)
-    ep = reference_episodes(ref, SEEDS, STEPS, options.get("continuous_actions", False))
-    with jax.enable_x64(True):
-        got = marlax_episodes(ep, jnp.float64)
-    err = worst_errors(ep, got)
-    assert max(err.values()) < 1e-5, err
-    np.testing.assert_array_equal(got["truncated"], ep.truncated)
+    _, got = check_episodes(options, 3, SEEDS)
     assert not got["terminated"].any()
-    # The padding of good agents' rows is zero (the reference rows were zero-padded too).
-    sizes = ep.env.spec.obs_sizes
-    assert np.all(got["obs"][:, :, sizes.index(min(sizes)) :, min(sizes) :] == 0)
 
 
-def test_transitions_float32():
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(terminate_on_success=True),
+        dict(num_good=2, num_adversaries=2, radius=0.9),
+        dict(num_good=2, num_adversaries=3, num_obstacles=3, num_agent_neighbors=2, num_landmark_neighbors=4),
+        dict(num_good=2, num_adversaries=3, radius=1.0, num_agent_neighbors=3, knn_mode="masked"),
+        dict(num_obstacles=0, num_landmark_neighbors=2, terminate_on_success=True),
+    ],
+    ids=["success", "radius", "caps-compact", "radius-caps-masked", "no-obstacles-landmark-cap"],
+)
+def test_v4_parity_with_mpe2(options):
+    """simple_tag-v4 with mpe2 1.2.0's options, whole float64 episodes (ended early on success)."""
+    ep, got = check_episodes(options, 4, range(8))
+    if options.get("terminate_on_success"):
+        assert ep.terminated.any(), "no episode ended on success: the termination rule went untested"
+
+
+@pytest.mark.parametrize(
+    ("options", "version"),
+    [(dict(), 3), (dict(num_good=2, num_agent_neighbors=2, radius=1.0), 4)],
+    ids=["v3", "v4-radius-cap"],
+)
+def test_transitions_float32(options, version):
     """float32 steps from every recorded mpe2 state match mpe2's next observation and reward.
 
     Whole float32 episodes drift from float64 ones once agents are in deep
     contact (the contact force amplifies rounding ~2x per step), so float32 is
     checked one transition at a time and float64 over whole episodes.
     """
-    ref = simple_tag_v3.parallel_env()
-    ep = reference_episodes(ref, SEEDS, STEPS, False)
+    ref = simple_tag_v4.parallel_env(**options)
+    ep = reference_episodes(ref, SEEDS, STEPS, False, version=version)
     got = marlax_transitions(ep, jnp.float32)
     np.testing.assert_allclose(got["obs"], ep.obs[:, 1:], atol=1e-5, rtol=0)
     np.testing.assert_allclose(got["reward"], ep.reward, atol=1e-5, rtol=0)
+
+
+def test_last_cycle_success_v3_v4():
+    """From identical states and actions: v3 and v4 agree except on a success at the last cycle.
+
+    Every world recorded in episodes that end on success (the good agent
+    caught) is stepped again by mpe2 1.2.0 and both marlax versions, once as
+    the step it was and once as the last cycle (``max_cycles - 1`` steps
+    taken). Observations and rewards agree everywhere; v4's ends equal
+    mpe2's; v3's too, except that a last-cycle success is truncated instead
+    of terminated (mpe2's v3 tested the time limit first).
+    """
+    ref = simple_tag_v4.parallel_env(terminate_on_success=True, num_obstacles=0, max_cycles=STEPS)
+    ep = reference_episodes(ref, range(6), STEPS, False)
+    env3 = marlax.make("simple_tag-v3", num_obstacles=0, max_cycles=STEPS, terminate_on_success=True)
+    env4 = ep.env
+    assert env4.spec.name == "simple_tag-v4" and env3.spec.name == "simple_tag-v3"
+    for step in (None, STEPS - 1):
+        want = reference_transitions(ref, ep, step) if step is not None else None
+        if want is None:  # as recorded: mpe2's own steps
+            want = {"obs": ep.obs[:, 1:], "reward": ep.reward, "terminated": ep.terminated}
+            want["truncated"] = ep.truncated
+            keep = ep.valid
+        else:
+            keep = np.ones_like(ep.valid)
+        success = want["terminated"]
+        assert success[keep].any() and not success[keep].all()
+        for env in (env3, env4):
+            got = marlax_transitions(ep, jnp.float32, step=step, env=env)
+            np.testing.assert_allclose(got["obs"][keep], want["obs"][keep], atol=1e-5, rtol=0)
+            np.testing.assert_allclose(got["reward"][keep], want["reward"][keep], atol=1e-5, rtol=0)
+            term, trunc = want["terminated"], want["truncated"]
+            if env is env3 and step is not None:  # the documented v3/v4 difference
+                term, trunc = np.zeros_like(term), trunc | term
+            np.testing.assert_array_equal(got["terminated"][keep], term[keep])
+            np.testing.assert_array_equal(got["truncated"][keep], trunc[keep])
+            assert not np.any(got["terminated"] & got["truncated"])
+        if step is not None:
+            assert want["truncated"][~success].all() and not want["truncated"][success].any()
 
 
 def test_spec():
@@ -70,6 +155,44 @@ def test_spec():
         marlax.make("simple_tag-v3", num_good=0)
     with pytest.raises(MarlaxError, match="num_obstacles"):
         marlax.make("simple_tag-v3", num_obstacles=-1)
+    with pytest.raises(MarlaxError, match="num_landmark_neighbors"):
+        marlax.make("simple_tag-v4", num_landmark_neighbors=0)
+    with pytest.raises(MarlaxError, match="version"):
+        marlax.make("simple_tag-v3", version=2)
+
+
+def test_partial_observation_sizes():
+    """Compact agent slots give every role one velocity pair per slot; masked keeps the full layout."""
+    v4 = marlax.make("simple_tag-v4", terminate_on_success=True)
+    assert v4.spec.obs_sizes == (16, 16, 16, 14) and v4.spec.terminates and v4.spec.name == "simple_tag-v4"
+    compact = marlax.make("simple_tag-v4", num_agent_neighbors=2, num_landmark_neighbors=3)
+    assert compact.spec.obs_sizes == (4 + 6 + 4 + 4,) * 4 and compact.spec.state_dim == 72
+    assert marlax.make("simple_tag-v4", radius=0.5).spec.obs_sizes == (4 + 4 + 6 + 6,) * 4
+    masked = marlax.make("simple_tag-v4", num_agent_neighbors=1, knn_mode="masked")
+    assert masked.spec.obs_sizes == (16, 16, 16, 14)
+
+
+def test_partial_observation_on_a_built_state():
+    """Only seen good agents give their velocities: in slots (compact) or in place (masked)."""
+    # adversaries 0, 1 and good agents 2, 3; agent 0 at the origin sees 1 at 0.5, 2 at 0.3, 3 at 1.5
+    pos = jnp.asarray([[0.0, 0.0], [0.5, 0.0], [0.0, 0.3], [1.5, 0.0], [0.0, 3.0]], jnp.float32)
+    vel = jnp.asarray([[0.1, 0.0], [0.2, 0.0], [0.3, 0.0], [0.4, 0.0], [0.0, 0.0]], jnp.float32)
+    state = ParticleState(step=jnp.asarray(0), pos=pos, vel=vel)
+
+    def row(**options):
+        env = marlax.make("simple_tag-v4", num_adversaries=2, num_good=2, num_obstacles=1, **options)
+        return np.asarray(jax.jit(env.observe)(state))[0, 4:]
+
+    # compact, cap 2: obstacle hidden by the radius; agents 2 then 1; velocities: agent 2's, zero (adversary)
+    np.testing.assert_allclose(
+        row(num_agent_neighbors=2, radius=1.0), [0, 0] + [0, 0.3, 0.5, 0] + [0.3, 0, 0, 0], atol=1e-6
+    )
+    # masked, cap 2: agent order 1, 2, 3 with 3 hidden; good velocities in order (2's, 3's hidden)
+    np.testing.assert_allclose(
+        row(num_agent_neighbors=2, knn_mode="masked"),
+        [0, 3.0] + [0.5, 0, 0, 0.3, 0, 0] + [0.3, 0, 0, 0],
+        atol=1e-6,
+    )
 
 
 def test_rewards_on_a_built_state():

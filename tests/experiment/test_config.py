@@ -39,7 +39,8 @@ def test_config_is_frozen():
         ("algo.lr=-1", "algo.lr must be > 0"),
         ("algo.gamma=1.5", "algo.gamma must be in [0, 1]"),
         ("algo.num_envs=2.5", "expected an integer"),
-        ("algo.name=dqn", "is not one of"),
+        ("algo.name=dqn", "unknown algo.name 'dqn'; registered learners: a2c, ppo"),
+        ("network.kind=transformer", "unknown network.kind 'transformer'; registered networks: mlp"),
         ("algo.anneal_lr=maybe", "expected true or false"),
         ("algo=3", "is a section"),
         ("novalue", "must look like key=value"),
@@ -63,3 +64,23 @@ def test_derived_values_are_properties():
     config = resolve(None, ["train.total_steps=20480", "algo.num_envs=16", "algo.num_steps=128"])[0]
     assert config.num_updates == 10
     assert config.chunk_updates == 1
+
+
+def test_a_field_of_another_learner_is_a_one_line_error():
+    with pytest.raises(MarlaxError, match=r"algo.clip_eps does not belong to algo.name=a2c .*; its fields: name,"):
+        cfg.from_dict({"algo": {"name": "a2c", "clip_eps": 0.1}})
+    config = cfg.from_dict({"algo": {"name": "a2c", "lr": 1e-3, "num_steps": 5}})
+    assert type(config.algo).__name__ == "A2CConfig" and config.algo.lr == pytest.approx(1e-3)
+    assert not hasattr(config.algo, "clip_eps")
+    # PPO keeps its own fields.
+    assert cfg.from_dict({"algo": {"clip_eps": 0.1}}).algo.clip_eps == pytest.approx(0.1)
+
+
+def test_help_sections_list_every_learner_and_network():
+    titles = [title for title, _ in cfg.sections()]
+    assert any(t.startswith("algo when algo.name=ppo") for t in titles)
+    assert any(t.startswith("algo when algo.name=a2c") for t in titles)
+    assert any(t.startswith("network when network.kind=mlp") for t in titles)
+    rows = dict(cfg.sections())
+    a2c = next(rows[t] for t in rows if t.startswith("algo when algo.name=a2c"))
+    assert "algo.clip_eps" not in {key for key, _, _ in a2c}

@@ -2,7 +2,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlax.algos.actor_critic import Trainer
+from marlax.algos.actor_critic import ActorCritic
 from marlax.experiment import runner
 from marlax.experiment.rundir import METRICS, RunDir
 from tests.experiment.tiny import TINY
@@ -55,14 +55,14 @@ def test_run_directory_contents(tmp_path):
 
 
 def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
-    original = Trainer.update
+    original = ActorCritic.update
 
     def poisoned(self, state):
         state, metrics = original(self, state)
         metrics["policy_loss"] = jnp.where(state.update > 2, jnp.nan, metrics["policy_loss"])
         return state, metrics
 
-    monkeypatch.setattr(Trainer, "update", poisoned)
+    monkeypatch.setattr(ActorCritic, "update", poisoned)
     config, preset = runner.resolve(None, TINY, seeds=2)
     run = RunDir(tmp_path / "nan")
     with pytest.raises(runner.TrainingDiverged, match="policy_loss became non-finite at update 3"):
@@ -80,7 +80,7 @@ from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-compiled = runner.compile_trainer(config)
+compiled = runner.compile_learner(config)
 assert compiled.slots == int(sys.argv[3])
 # Each device trains its own seeds: nothing crosses devices inside the chunk. (The compilation cache
 # lets the training below reuse this compilation.)
@@ -124,8 +124,8 @@ from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
 config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-compiled = runner.compile_trainer(config)
-assert compiled.trainer.data_shards == 2 and compiled.slots == config.train.seeds
+compiled = runner.compile_learner(config)
+assert compiled.learner.data_shards == 2 and compiled.slots == config.train.seeds
 # Each train() below compiles the same programs; the compilation cache lets the later ones reuse them.
 jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -164,7 +164,7 @@ from marlax.experiment import runner
 from tests.experiment.tiny import TINY
 overrides = TINY + ["network.actor_gru=64", "network.actor_hidden=[64,64]", "network.critic_hidden=[64,64]"]
 config, _ = runner.resolve(None, overrides, seeds=3)
-compiled = runner.compile_trainer(config)
+compiled = runner.compile_learner(config)
 state = jax.block_until_ready(compiled.start(runner.seed_keys(config, slots=compiled.slots)))
 assert state.carry.shape == (3, 4, 3, 64)
 """

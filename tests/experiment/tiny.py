@@ -11,3 +11,12 @@ TINY = [
     "train.chunk_updates=2",
     "train.eval_episodes=4",
 ]
+
+PPO_ONLY = ("algo.update_epochs", "algo.num_minibatches", "algo.gae_lambda", "algo.clip_eps")
+
+
+def tiny(*overrides: str) -> list[str]:
+    """:data:`TINY` plus ``overrides``, without the PPO-only fields when they choose another learner."""
+    other = any(o.startswith("algo.name=") and o != "algo.name=ppo" for o in overrides)
+    base = [o for o in TINY if not (other and o.startswith(PPO_ONLY))]
+    return base + list(overrides)

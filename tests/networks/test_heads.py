@@ -4,7 +4,7 @@ import jax
 import numpy as np
 import pytest
 
-from marlax.networks.policy import Policy, PolicyConfig
+from marlax.networks.policy import PolicyConfig, mlp_policy
 from marlax.sharing.assignment import Assignment
 
 N, D, A = 3, 5, 4
@@ -12,7 +12,7 @@ N, D, A = 3, 5, 4
 
 @pytest.mark.parametrize("continuous", [False, True], ids=["categorical", "gaussian"])
 def test_log_prob_entropy_matches_distribution(continuous):
-    pol = Policy(PolicyConfig(D, A, D, continuous, (16,), (16,)), Assignment((0, 1, 1)))
+    pol = mlp_policy(PolicyConfig(D, A, D, continuous, (16,), (16,)), Assignment((0, 1, 1)))
     keys = jax.random.split(jax.random.PRNGKey(0), 4)
     out = 3.0 * jax.random.normal(keys[0], (6, N, A))
     log_std = 0.3 * jax.random.normal(keys[1], (6, N, A))

@@ -5,14 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlax.networks.policy import Policy, PolicyConfig
+from marlax.networks.policy import PolicyConfig, mlp_policy
 from marlax.sharing.assignment import Assignment
 
 N, D, A, H = 3, 5, 4, 8
 
 
 def policy(groups):
-    return Policy(PolicyConfig(D, A, D, False, (16,), (16,), "tanh", actor_gru=H), Assignment(groups))
+    return mlp_policy(PolicyConfig(D, A, D, False, (16,), (16,), "tanh", actor_gru=H), Assignment(groups))
 
 
 @pytest.mark.parametrize("groups", [(0, 0, 0), (0, 1, 2), (0, 1, 1)], ids=["full", "none", "groups"])
@@ -49,7 +49,7 @@ def test_memory_changes_actions_and_first_step_forgets_it():
 
 
 def test_feedforward_actor_carries_no_state():
-    pol = Policy(PolicyConfig(D, A, D, False, (16,), (16,)), Assignment((0, 0, 0)))
+    pol = mlp_policy(PolicyConfig(D, A, D, False, (16,), (16,)), Assignment((0, 0, 0)))
     params = pol.init(jax.random.PRNGKey(0))["actor"]
     obs = jax.random.normal(jax.random.PRNGKey(1), (2, N, D))
     out, _, carry = pol.step(params, obs, pol.initial_carry((2,)), jnp.zeros((2,), bool))

@@ -5,7 +5,7 @@ import pytest
 
 from marlax.envs.core import Discrete, EnvSpec
 from marlax.errors import MarlaxError
-from marlax.networks.policy import Policy, PolicyConfig
+from marlax.networks.policy import PolicyConfig, mlp_policy
 from marlax.sharing import resolve
 
 SPEC = EnvSpec("test", 4, (3,) * 4, (Discrete(2),) * 4, (0, 1, 1, 0), 10, False, 12)
@@ -29,7 +29,7 @@ def test_bad_schemes(scheme, message):
 @pytest.mark.parametrize("scheme", ["none", "full", "types", [0, 1, 2, 0]])
 def test_agents_share_exactly_their_groups_parameters(scheme):
     assignment = resolve(scheme, SPEC)
-    policy = Policy(PolicyConfig(3, 2, 3, False, (8,), (8,)), assignment)
+    policy = mlp_policy(PolicyConfig(3, 2, 3, False, (8,), (8,)), assignment)
     params = policy.init(jax.random.PRNGKey(0))
     assert jax.tree_util.tree_leaves(params["actor"])[0].shape[0] == assignment.num_sets
     obs = jnp.broadcast_to(jnp.arange(3.0), (4, 3))  # the same observation for every agent
@@ -50,7 +50,7 @@ def test_agents_share_exactly_their_groups_parameters(scheme):
 
 
 def test_masked_actions_are_never_chosen():
-    policy = Policy(PolicyConfig(3, 4, 3, False, (8,), (8,)), resolve("full", SPEC))
+    policy = mlp_policy(PolicyConfig(3, 4, 3, False, (8,), (8,)), resolve("full", SPEC))
     params = policy.init(jax.random.PRNGKey(0))
     mask = jnp.array([[True, False, False, True]] * 4)
     obs = jnp.ones((4, 3))

@@ -8,6 +8,11 @@ a physical environment" (MAAC robots), in two versions sharing one core:
   model of the laboratory arena, with outbound and return tasks.
 
 Positions are ``(x, y)`` with ``y`` growing upwards ("up" adds to ``y``).
+
+Options no episode could use are refused when the world is built (a
+:class:`~marlax.errors.MarlaxError`): robots that would start closer than the
+collision radius, targets so close that robots within the success radius of
+each would collide, moves longer than the arena.
 """
 
 from __future__ import annotations
@@ -66,13 +71,15 @@ class _BaseGoalCore(MultiAgentEnv):
         start_noise: float = 0.0,
         move_noise: float = 0.0,
         swept: bool = False,
+        goal_option: str = "goals",
+        success_option: str = "success_radius",
     ) -> None:
         tag = name.split("-")[0]
         if task not in TASKS:
             raise MarlaxError(f"{tag}: task {task!r} is not one of {', '.join(TASKS)}")
         if observation not in OBSERVATIONS:
             raise MarlaxError(f"{tag}: observation {observation!r} is not one of {', '.join(OBSERVATIONS)}")
-        for what, points in (("bases", bases), ("goals", goals)):
+        for what, points in (("bases", bases), (goal_option, goals)):
             pts = np.asarray(points, np.float32)
             if pts.shape != (2, 2):
                 raise MarlaxError(f"{tag}: {what} must be two (x, y) pairs, got {points!r}")
@@ -81,11 +88,32 @@ class _BaseGoalCore(MultiAgentEnv):
         if max_steps < 1:
             raise MarlaxError(f"{tag}: max_steps must be at least 1, got {max_steps}")
         if success_radius <= 0 or collision_radius <= 0:
-            raise MarlaxError(f"{tag}: success and collision radii must be positive")
+            raise MarlaxError(
+                f"{tag}: {success_option} and collision_radius must be positive, got {success_radius:g}, "
+                f"{collision_radius:g}"
+            )
         if start_noise < 0 or move_noise < 0:
-            raise MarlaxError(f"{tag}: start_noise and move_noise must be at least 0")
+            raise MarlaxError(
+                f"{tag}: start_noise and move_noise must be at least 0, got {start_noise:g}, {move_noise:g}"
+            )
         bases_a, goals_a = np.asarray(bases, np.float32), np.asarray(goals, np.float32)
         self.start, self.targets = (bases_a, goals_a) if task == "outbound" else (goals_a, bases_a)
+        starts, ends = ("bases", goal_option) if task == "outbound" else (goal_option, "bases")
+        apart = float(np.linalg.norm(self.start[0] - self.start[1]))
+        if apart < collision_radius:
+            raise MarlaxError(
+                f"{tag}: the {task} task starts the robots on the {starts}, {apart:g} apart: closer than "
+                f"the collision radius {collision_radius:g}, so they start collided; move them apart"
+            )
+        # Robots within success_radius of targets D apart are at most D + 2 * success_radius apart.
+        reach = float(np.linalg.norm(self.targets[0] - self.targets[1])) + 2 * success_radius
+        if reach <= collision_radius:
+            raise MarlaxError(
+                f"{tag}: the {task} task's targets (the {ends}) cannot both be reached without a "
+                f"collision: robots within {success_option} {success_radius:g} of each are less than "
+                f"{reach:g} apart, inside the collision radius {collision_radius:g}; move them apart or "
+                f"raise {success_option}"
+            )
         self.bases, self.goals, self.task = bases_a, goals_a, task
         self.size, self.lowest, self.highest = float(size), float(lowest), float(highest)
         self.moves = np.asarray(moves, np.float32)  # [A, 2]
@@ -279,6 +307,7 @@ class BaseGoal(_BaseGoalCore):
             normalize=normalize,
             self_first=self_first,
             max_steps=max_steps,
+            success_option="goal_radius",
         )
 
 
@@ -334,8 +363,11 @@ class BaseGoalContinuous(_BaseGoalCore):
             raise MarlaxError(f"base_goal_continuous: size must be positive, got {size}")
         if num_headings not in (4, 8):
             raise MarlaxError(f"base_goal_continuous: num_headings must be 4 or 8, got {num_headings}")
-        if not speeds or any(s <= 0 for s in speeds):
-            raise MarlaxError(f"base_goal_continuous: speeds must be positive numbers, got {speeds!r}")
+        if not speeds or any(not 0 < s <= size for s in speeds):
+            raise MarlaxError(
+                f"base_goal_continuous: speeds must be positive and at most size {size:g} (a longer move "
+                f"always leaves the arena), got {speeds!r}"
+            )
         moves = np.concatenate([s * HEADINGS[:num_headings] for s in speeds])
         self._setup(
             "base_goal_continuous-v0",
@@ -358,4 +390,5 @@ class BaseGoalContinuous(_BaseGoalCore):
             start_noise=start_noise,
             move_noise=move_noise,
             swept=swept_collision,
+            goal_option="landmarks",
         )

@@ -80,10 +80,16 @@ same seed; the distributions are the reference's):
   border (rows ``1..rows-2``, cols ``1..cols-2``), not under an agent, not
   within the 3x3 block around earlier food nor two cells from it in a straight
   line (so food is pairwise at least three steps apart and no cell neighbours
-  two items); a slot stays empty when no cell is left. Its level is uniform in
-  ``[min_food_level, max_level]`` where ``max_level`` is ``max_food_level`` or,
-  when that is 0, the sum of the three lowest agent levels; with
-  ``force_coop`` every item gets ``max_level``.
+  two items); a slot stays empty when no cell is left. An item's level is
+  uniform in ``[min_food_level, max_level]`` where ``max_level`` is
+  ``max_food_level`` or, when that is 0, the sum of the three lowest agent
+  levels; with ``force_coop`` every item gets ``max_level``.
+* more food than fits: ``num_food`` is the number of slots, and the items
+  that find no cell are simply absent (an episode that spawned none ends at
+  its first step). Two items never share a 2x2 block of cells, so at most
+  ``ceil((rows - 2) / 2) * ceil((cols - 2) / 2)`` ever fit; the reset places
+  that many at most and leaves the other slots empty without computing them
+  (``num_food = 100`` on 8x8 compiles 9 placements, not 100).
 
 Departures from the reference and why:
 
@@ -182,8 +188,8 @@ class LevelBasedForaging(MultiAgentEnv):
 
         Args:
             size: grid rows (and columns unless ``cols`` is set), at least 3.
-            num_agents: N, at least 1 and at most the number of cells.
-            num_food: F, the food items spawned per episode (slots of the observation).
+            num_agents: N, at least 1 and at most the number of cells less one (a cell for food).
+            num_food: F, the food slots (of the observation): items spawned per episode as room allows.
             sight: view radius in cells; 0 means the whole grid.
             min_player_level: lowest level drawn for an agent.
             max_player_level: highest level drawn for an agent.
@@ -202,8 +208,11 @@ class LevelBasedForaging(MultiAgentEnv):
         rows, width = int(size), int(cols) if cols else int(size)
         if rows < 3 or width < 3:
             raise MarlaxError(f"lbf: the grid needs at least 3 rows and 3 columns, got {rows}x{width}")
-        if not 1 <= num_agents <= rows * width:
-            raise MarlaxError(f"lbf: num_agents must be in 1..{rows * width} for a {rows}x{width} grid")
+        if not 1 <= num_agents < rows * width:
+            raise MarlaxError(
+                f"lbf: num_agents must be in 1..{rows * width - 1} for a {rows}x{width} grid (one cell at "
+                f"least stays free, or food could never spawn), got {num_agents}"
+            )
         if num_food < 1:
             raise MarlaxError(f"lbf: num_food must be at least 1, got {num_food}")
         if sight < 0:
@@ -231,6 +240,9 @@ class LevelBasedForaging(MultiAgentEnv):
             )
         self.rows, self.cols = rows, width
         self.n, self.f = int(num_agents), int(num_food)
+        # Food slots the reset fills: no two items share a 2x2 block of the interior, so at most one
+        # per block fits and the slots beyond stay empty whatever the draw.
+        self.max_placed = min(self.f, -(-(rows - 2) // 2) * -(-(width - 2) // 2))
         self.sight = int(sight) if sight else max(rows, width)
         self.min_player_level, self.max_player_level = int(min_player_level), int(max_player_level)
         self.min_food_level, self.max_food_level = int(min_food_level), int(max_food_level)
@@ -296,7 +308,13 @@ class LevelBasedForaging(MultiAgentEnv):
             allowed = jnp.where(ok, allowed & ~near, allowed)
             return allowed, (jnp.stack([row, col]).astype(jnp.int32), jnp.where(ok, level, 0))
 
-        _, (food_pos, food_level) = jax.lax.scan(place_food, interior & free, food_level_u, unroll=True)
+        placed = self.max_placed
+        _, (food_pos, food_level) = jax.lax.scan(
+            place_food, interior & free, food_level_u[:placed], unroll=True
+        )
+        if placed < f:  # slots that nothing can fill: empty, at (0, 0) as an unfilled slot is
+            food_pos = jnp.concatenate([food_pos, jnp.zeros((f - placed, 2), jnp.int32)])
+            food_level = jnp.concatenate([food_level, jnp.zeros((f - placed,), food_level.dtype)])
         state = LBFState(
             step=jnp.zeros((), jnp.int32),
             player_pos=player_pos,

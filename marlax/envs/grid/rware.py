@@ -305,13 +305,18 @@ class Warehouse(MultiAgentEnv):
             raise MarlaxError(f"rware num_agents must be in 1..{h * w} for this layout, got {num_agents}")
         queue = request_queue_size or num_agents
         if not 1 <= queue < num_shelves:
+            got = f"0 (one request per agent: {queue})" if request_queue_size == 0 else str(queue)
             raise MarlaxError(
-                f"rware request_queue_size must be in 1..{num_shelves - 1} for this layout, got {queue}"
+                f"rware request_queue_size must be in 1..{num_shelves - 1} for this layout ({num_shelves} "
+                f"shelves; a delivered request is replaced by a shelf not in the queue), got {got}"
             )
         if sensor_range < 0:
             raise MarlaxError(f"rware sensor_range must be >= 0, got {sensor_range}")
         if max_steps < 0 or max_inactivity_steps < 0:
-            raise MarlaxError("rware max_steps and max_inactivity_steps must be >= 0 (0: no limit)")
+            raise MarlaxError(
+                "rware max_steps and max_inactivity_steps must be >= 0 (0: no limit), "
+                f"got {max_steps}, {max_inactivity_steps}"
+            )
         if not 1 <= num_colours <= min(4, num_agents):
             raise MarlaxError(
                 f"rware num_colours must be in 1..{min(4, num_agents)} (at most 4, at most num_agents), "

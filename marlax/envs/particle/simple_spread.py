@@ -1,6 +1,8 @@
-"""Cooperative navigation (MPE ``simple_spread_v3``): N agents cover N landmarks."""
+"""Cooperative navigation (MPE ``simple_spread_v3`` / ``simple_spread_v4``): N agents cover N landmarks."""
 
 from __future__ import annotations
+
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -10,6 +12,7 @@ from marlax.envs.core import Box, Discrete, Entities, EnvSpec
 from marlax.envs.particle import physics
 from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.render import AGENT_BLUE, LANDMARK_GREY, draw_particles
+from marlax.envs.particle.visibility import KnnMode, views
 from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
 
@@ -22,17 +25,30 @@ class SimpleSpread(ParticleWorld):
     """N agents and N landmarks; agents spread out to cover every landmark without colliding.
 
     Rules, rewards and observations are those of mpe2's ``simple_spread_v3``
-    (full observability, no curriculum, no early termination).
+    (``version=3``, the id ``simple_spread-v3``) and ``simple_spread_v4``
+    (``version=4``, ``simple_spread-v4``, mpe2 1.2.0). The versions differ in
+    one rule only: with ``terminate_on_success``, a step that succeeds at
+    ``max_cycles`` is truncated in v3 (the time limit came first) and
+    terminated in v4 (success is tested first). Curriculum is not modelled.
 
     State (:class:`~marlax.envs.particle.physics.ParticleState`), with ``E = 2N``:
         step ``[]`` int32; pos ``[E, 2]`` float32 (agents ``0..N-1``, then
         landmarks); vel ``[E, 2]`` float32.
 
-    Observation ``[N, 6N]`` float32, per agent ``i``, in this order:
+    Observation ``[N, 4 + 2 K_l + 4 K_a]`` float32, per agent ``i``, in this order:
         own velocity ``[2]``; own position ``[2]``; landmark positions relative
-        to ``i`` ``[N, 2]``; other agents' positions relative to ``i`` ``[N-1, 2]``
-        (agent order, ``i`` skipped); communication of the other agents
-        ``[N-1, 2]`` (always zero: agents are silent).
+        to ``i`` ``[K_l, 2]``; other agents' positions relative to ``i``
+        ``[K_a, 2]``; communication of those agents ``[K_a, 2]`` (always zero:
+        agents are silent). With full observability (the default) ``K_l = N``
+        and ``K_a = N - 1`` in entity order (``i`` skipped), i.e. ``[N, 6N]``.
+
+    Partial observability (mpe2 1.2.0's options, any version; see
+    :mod:`marlax.envs.particle.visibility`): ``radius`` hides entities farther
+    than it, ``num_landmark_neighbors`` / ``num_agent_neighbors`` keep only
+    that many nearest landmarks / other agents; ``knn_mode="compact"`` lists
+    the seen ones nearest first in ``K`` slots (the cap, or the group size
+    for a radius alone), ``"masked"`` keeps full observability's slots and
+    zeros the unseen. Communication slots follow the agent slots.
 
     Actions: ``[N]`` int32 in ``0..4`` (no-op, left, right, down, up), or with
     ``continuous_actions`` ``[N, 5]`` float32 clipped to ``[0, 1]`` where the
@@ -42,9 +58,12 @@ class SimpleSpread(ParticleWorld):
     ``global = -sum_l min_i |p_i - l|`` and ``local_i = -(number of other
     agents j with |p_i - p_j| < 0.3)``, from the positions after the move.
 
-    Episodes never terminate; they are truncated once ``step >= max_cycles``.
+    Episodes are truncated once ``step >= max_cycles``. With
+    ``terminate_on_success`` they terminate when every landmark has an agent
+    closer than 0.1 (after the move), the last cycle as ``version`` says;
+    otherwise they never terminate.
 
-    ``global_state`` is the concatenation of all observations ``[6N * N]``
+    ``global_state`` is the concatenation of all observations ``[D * N]``
     (what mpe2's ``state()`` returns). ``info`` holds ``collisions`` (colliding
     agent pairs), ``occupied_landmarks`` (landmarks within 0.1 of an agent) and
     ``min_dist_sum`` (``-global``), all float32 scalars.
@@ -58,6 +77,12 @@ class SimpleSpread(ParticleWorld):
         local_ratio: float = 0.5,
         max_cycles: int = 25,
         continuous_actions: bool = False,
+        terminate_on_success: bool = False,
+        num_agent_neighbors: int | None = None,
+        num_landmark_neighbors: int | None = None,
+        radius: float | None = None,
+        knn_mode: KnnMode = "compact",
+        version: Literal[3, 4] = 3,
     ):
         if num_agents < 1:
             raise MarlaxError(f"simple_spread: num_agents must be at least 1, got {num_agents}")
@@ -65,7 +90,15 @@ class SimpleSpread(ParticleWorld):
             raise MarlaxError(f"simple_spread: local_ratio must be in [0, 1], got {local_ratio}")
         if max_cycles < 1:
             raise MarlaxError(f"simple_spread: max_cycles must be at least 1, got {max_cycles}")
+        if version not in (3, 4):
+            raise MarlaxError(f"simple_spread: version must be 3 or 4, got {version!r}")
+        self.agent_view, self.landmark_view = views(
+            "simple_spread", num_agent_neighbors, num_landmark_neighbors, radius, knn_mode
+        )
         n = int(num_agents)
+        self.version = int(version)
+        self.terminate_on_success = bool(terminate_on_success)
+        self.success_over_limit = self.version >= 4
         self.n = n
         self.local_ratio = float(local_ratio)
         self.max_cycles = int(max_cycles)
@@ -78,9 +111,9 @@ class SimpleSpread(ParticleWorld):
         self.spawn = np.ones(2 * n)
         self.agent_pairs = physics.Pairs.make([(i, j) for i in range(n) for j in range(i + 1, n)], n)
         space = Box(0.0, 1.0, (physics.CONTINUOUS_SIZE,)) if self.continuous else Discrete(physics.NUM_MOVES)
-        obs_size = 6 * n
+        obs_size = 4 + 2 * self.landmark_view.width(n) + 4 * self.agent_view.width(n - 1)
         self.spec = EnvSpec(
-            name="simple_spread-v3",
+            name=f"simple_spread-v{self.version}",
             num_agents=n,
             obs_sizes=(obs_size,) * n,
             action_spaces=(space,) * n,
@@ -88,7 +121,7 @@ class SimpleSpread(ParticleWorld):
             episode_limit=self.max_cycles,
             shared_reward=False,
             state_dim=obs_size * n,
-            terminates=False,
+            terminates=self.terminate_on_success,
         )
 
     def observe(self, state: ParticleState) -> jax.Array:
@@ -98,16 +131,27 @@ class SimpleSpread(ParticleWorld):
         lx, ly = px[n:] - ax[:, None], py[n:] - ay[:, None]  # [N, L] landmark minus agent
         ox = physics.off_diagonal(ax[None, :] - ax[:, None])  # [N, N-1] other minus agent
         oy = physics.off_diagonal(ay[None, :] - ay[:, None])
+        lx, ly, _ = self.landmark_view.relative(lx, ly)  # [N, K_l]; unchanged under full observability
+        ox, oy, _ = self.agent_view.relative(ox, oy)  # [N, K_a]
+        k_l, k_a = lx.shape[1], ox.shape[1]
         return jnp.concatenate(
             [
                 state.vel[:n],
                 state.pos[:n],
-                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * n),
-                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * (n - 1)),
-                jnp.zeros((n, 2 * (n - 1)), state.pos.dtype),
+                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * k_l),
+                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * k_a),
+                jnp.zeros((n, 2 * k_a), state.pos.dtype),
             ],
             axis=-1,
         )
+
+    def _success(self, state: ParticleState) -> jax.Array:
+        """Every landmark has an agent closer than 0.1 (mpe2's ``is_terminal``)."""
+        n = self.n
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        lx, ly = px[n:] - px[:n, None], py[n:] - py[:n, None]  # [N, L]
+        nearest = jnp.min(jnp.sqrt(lx * lx + ly * ly), axis=0)
+        return jnp.all(nearest < OCCUPIED_RADIUS)
 
     def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, jax.Array]]:
         n = self.n

@@ -1,6 +1,8 @@
-"""Predator-prey (MPE ``simple_tag_v3``): slow adversaries chase fast good agents among obstacles."""
+"""Predator-prey (MPE ``simple_tag_v3`` / ``simple_tag_v4``): slow adversaries chase fast good agents."""
 
 from __future__ import annotations
+
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -10,6 +12,7 @@ from marlax.envs.core import Box, Discrete, Entities, EnvSpec
 from marlax.envs.particle import physics
 from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.render import ADVERSARY_RED, GOOD_GREEN, LANDMARK_GREY, draw_particles
+from marlax.envs.particle.visibility import KnnMode, views
 from marlax.envs.particle.world import ParticleWorld
 from marlax.errors import MarlaxError
 
@@ -28,7 +31,13 @@ def boundary_penalty(x: jax.Array) -> jax.Array:
 
 
 class SimpleTag(ParticleWorld):
-    """``A`` adversaries and ``G`` good agents among ``L`` fixed obstacles (mpe2 ``simple_tag_v3``).
+    """``A`` adversaries and ``G`` good agents among ``L`` fixed obstacles (mpe2 ``simple_tag_v3`` / ``_v4``).
+
+    ``version=3`` (the id ``simple_tag-v3``) follows mpe2's ``simple_tag_v3``,
+    ``version=4`` (``simple_tag-v4``) its ``simple_tag_v4`` (mpe2 1.2.0); they
+    differ in one rule only: with ``terminate_on_success``, a step that
+    succeeds at ``max_cycles`` is truncated in v3 (the time limit came first)
+    and terminated in v4 (success is tested first). Curriculum is not modelled.
 
     Agent order is adversaries ``0..A-1`` then good agents ``A..N-1`` (``N = A + G``),
     as in mpe2. Adversaries: radius 0.075, accel 3, max speed 1.0. Good agents:
@@ -39,12 +48,24 @@ class SimpleTag(ParticleWorld):
         vel ``[E, 2]`` float32.
 
     Observation ``[N, D]`` float32 with ``D = 4 + 2L + 2(N-1) + 2G`` (an
-    adversary's size); per agent ``i``, in this order: own velocity ``[2]``;
-    own position ``[2]``; obstacle positions relative to ``i`` ``[L, 2]``;
-    other agents' positions relative to ``i`` ``[N-1, 2]`` (agent order);
-    velocities of the good agents other than ``i`` (``[G, 2]`` for an
-    adversary, ``[G-1, 2]`` for a good agent). Good agents' rows end with
-    two zeros of padding; ``spec.obs_sizes`` holds the true sizes.
+    adversary's size) under full observability (the default); per agent
+    ``i``, in this order: own velocity ``[2]``; own position ``[2]``; obstacle
+    positions relative to ``i`` ``[L, 2]``; other agents' positions relative
+    to ``i`` ``[N-1, 2]`` (agent order); velocities of the good agents other
+    than ``i`` (``[G, 2]`` for an adversary, ``[G-1, 2]`` for a good agent).
+    Good agents' rows end with two zeros of padding; ``spec.obs_sizes`` holds
+    the true sizes.
+
+    Partial observability (mpe2 1.2.0's options, any version; see
+    :mod:`marlax.envs.particle.visibility`): ``radius`` hides entities farther
+    than it; ``num_landmark_neighbors`` / ``num_agent_neighbors`` keep only
+    that many nearest obstacles / other agents. With ``knn_mode="masked"``
+    the layout above stays and unseen entities (and unseen good agents'
+    velocities) are zero. With ``"compact"`` a filtered group is listed
+    nearest first in ``K`` slots (the cap, or the group size for a radius
+    alone); when the other agents are filtered, the velocity block has one
+    pair per agent slot (the seen good agents' velocities, zero for
+    adversaries and empty slots), so every agent's row has the same size.
 
     Actions: ``[N]`` int32 in ``0..4`` (no-op, left, right, down, up), or with
     ``continuous_actions`` ``[N, 5]`` float32 clipped to ``[0, 1]``.
@@ -54,7 +75,10 @@ class SimpleTag(ParticleWorld):
     sum of radii); a good agent gets ``-10`` per adversary touching it, minus
     ``boundary_penalty(|x|) + boundary_penalty(|y|)``.
 
-    Episodes never terminate; they are truncated once ``step >= max_cycles``.
+    Episodes are truncated once ``step >= max_cycles``. With
+    ``terminate_on_success`` they terminate when every good agent touches an
+    adversary (after the move), the last cycle as ``version`` says; otherwise
+    they never terminate.
     ``global_state`` concatenates the unpadded observations (mpe2's ``state()``).
     ``info["catches"]`` counts (adversary, good agent) contacts.
     ``agent_types``: 0 adversary, 1 good. ``entities`` kinds: 0 adversary,
@@ -68,6 +92,12 @@ class SimpleTag(ParticleWorld):
         num_obstacles: int = 2,
         max_cycles: int = 25,
         continuous_actions: bool = False,
+        terminate_on_success: bool = False,
+        num_agent_neighbors: int | None = None,
+        num_landmark_neighbors: int | None = None,
+        radius: float | None = None,
+        knn_mode: KnnMode = "compact",
+        version: Literal[3, 4] = 3,
     ):
         if num_good < 1:
             raise MarlaxError(f"simple_tag: num_good must be at least 1, got {num_good}")
@@ -77,6 +107,14 @@ class SimpleTag(ParticleWorld):
             raise MarlaxError(f"simple_tag: num_obstacles must be at least 0, got {num_obstacles}")
         if max_cycles < 1:
             raise MarlaxError(f"simple_tag: max_cycles must be at least 1, got {max_cycles}")
+        if version not in (3, 4):
+            raise MarlaxError(f"simple_tag: version must be 3 or 4, got {version!r}")
+        self.agent_view, self.landmark_view = views(
+            "simple_tag", num_agent_neighbors, num_landmark_neighbors, radius, knn_mode
+        )
+        self.version = int(version)
+        self.terminate_on_success = bool(terminate_on_success)
+        self.success_over_limit = self.version >= 4
         a, g, l_ = int(num_adversaries), int(num_good), int(num_obstacles)
         n = a + g
         self.num_adv, self.num_good, self.num_obstacles, self.n = a, g, l_, n
@@ -92,11 +130,16 @@ class SimpleTag(ParticleWorld):
         # (adversary, good agent) pairs, for catches.
         self.chase_pairs = physics.Pairs.make([(i, a + j) for i in range(a) for j in range(g)], n)
         self.spawn = np.asarray([1.0] * n + [OBSTACLE_SPAWN] * l_)
-        adv_size = 4 + 2 * l_ + 2 * (n - 1) + 2 * g
-        self.obs_sizes = (adv_size,) * a + (adv_size - 2,) * g
+        k_l, k_a = self.landmark_view.width(l_), self.agent_view.width(n - 1)
+        if self.agent_view.compact:  # one velocity pair per agent slot, whatever the role
+            adv_vel, good_vel = k_a, k_a
+        else:
+            adv_vel, good_vel = g, g - 1
+        base = 4 + 2 * k_l + 2 * k_a
+        self.obs_sizes = (base + 2 * adv_vel,) * a + (base + 2 * good_vel,) * g
         space = Box(0.0, 1.0, (physics.CONTINUOUS_SIZE,)) if self.continuous else Discrete(physics.NUM_MOVES)
         self.spec = EnvSpec(
-            name="simple_tag-v3",
+            name=f"simple_tag-v{self.version}",
             num_agents=n,
             obs_sizes=self.obs_sizes,
             action_spaces=(space,) * n,
@@ -104,31 +147,56 @@ class SimpleTag(ParticleWorld):
             episode_limit=self.max_cycles,
             shared_reward=False,
             state_dim=sum(self.obs_sizes),
-            terminates=False,
+            terminates=self.terminate_on_success,
         )
 
     def observe(self, state: ParticleState) -> jax.Array:
-        a, g, n, l_ = self.num_adv, self.num_good, self.n, self.num_obstacles
+        a, g, n = self.num_adv, self.num_good, self.n
         dtype = state.pos.dtype
         px, py = state.pos[:, 0], state.pos[:, 1]
         ax, ay = px[:n], py[:n]
         lx, ly = px[n:] - ax[:, None], py[n:] - ay[:, None]  # [N, L] obstacle minus agent
         ox = physics.off_diagonal(ax[None, :] - ax[:, None])  # [N, N-1] other minus agent
         oy = physics.off_diagonal(ay[None, :] - ay[:, None])
+        lx, ly, _ = self.landmark_view.relative(lx, ly)  # [N, K_l]; unchanged under full observability
+        ox, oy, (index, seen) = self.agent_view.relative(ox, oy)  # [N, K_a]
+        k_l, k_a = lx.shape[1], ox.shape[1]
         common = jnp.concatenate(
             [
                 state.vel[:n],
                 state.pos[:n],
-                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * l_),
-                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * (n - 1)),
+                jnp.stack([lx, ly], axis=-1).reshape(n, 2 * k_l),
+                jnp.stack([ox, oy], axis=-1).reshape(n, 2 * k_a),
             ],
             axis=-1,
-        )  # [N, 4 + 2L + 2(N-1)]
+        )  # [N, 4 + 2K_l + 2K_a]
+        if self.agent_view.compact:
+            # Slot k holds other agent index[:, k]; only seen good agents give their velocity.
+            others_vel = physics.off_diagonal(jnp.broadcast_to(state.vel[None, :n], (n, n, 2)))  # [N, N-1, 2]
+            good = jnp.asarray(physics.off_diagonal(np.broadcast_to(np.arange(n) >= a, (n, n))))  # [N, N-1]
+            good_seen = self.agent_view.gather(good, index, seen)
+            vel = self.agent_view.gather(others_vel, index, good_seen)  # [N, K_a, 2]
+            return jnp.concatenate([common, vel.reshape(n, 2 * k_a)], axis=-1)
         good_vel = state.vel[a:n]  # [G, 2]
         adv_vel = jnp.broadcast_to(good_vel.reshape(1, 2 * g), (a, 2 * g))
         others_vel = physics.off_diagonal(jnp.broadcast_to(good_vel[None], (g, g, 2))).reshape(g, 2 * (g - 1))
         good_tail = jnp.concatenate([others_vel, jnp.zeros((g, 2), dtype)], axis=-1)  # padding to D
-        return jnp.concatenate([common, jnp.concatenate([adv_vel, good_tail], axis=0)], axis=-1)
+        tail = jnp.concatenate([adv_vel, good_tail], axis=0)  # [N, 2G]
+        if self.agent_view.filters:  # masked: zero the velocities of good agents not seen
+            # Among the others of an adversary the good agents are columns A-1.., of a good agent A...
+            seen_good = jnp.concatenate(
+                [seen[:a, a - 1 :], jnp.concatenate([seen[a:, a:], jnp.zeros((g, 1), jnp.bool_)], axis=1)]
+            )  # [N, G]
+            tail = jnp.where(jnp.repeat(seen_good, 2, axis=1), tail, jnp.zeros((), dtype))
+        return jnp.concatenate([common, tail], axis=-1)
+
+    def _success(self, state: ParticleState) -> jax.Array:
+        """Every good agent touches an adversary (mpe2's ``is_terminal``)."""
+        a = self.num_adv
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        dx, dy = self.chase_pairs.delta(px, py)
+        caught = (jnp.sqrt(dx * dx + dy * dy) < ADVERSARY_SIZE + GOOD_SIZE).astype(px.dtype)
+        return jnp.all(self.chase_pairs.accumulate(jnp.zeros_like(caught), caught)[a:] > 0)
 
     def _reward(self, state: ParticleState):
         a, n = self.num_adv, self.n

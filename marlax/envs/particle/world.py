@@ -19,16 +19,39 @@ class ParticleWorld(MultiAgentEnv):
     Subclasses set ``bodies`` (:class:`~marlax.envs.particle.physics.Bodies`),
     ``spawn`` (``[E]`` half-widths of each entity's uniform spawn box),
     ``max_cycles`` and ``continuous``, and define ``observe(state) -> [N, D]``
-    and ``_reward(state) -> (reward [N], info)``. No particle world terminates.
+    and ``_reward(state) -> (reward [N], info)``.
+
+    A world with ``terminate_on_success`` also defines ``_success(state) -> []``
+    bool (from the state after the move) and terminates the episode when it
+    holds. A step that succeeds at ``max_cycles`` ends once, with one flag:
+    truncated when ``success_over_limit`` is false (mpe2's v3 scenarios, where
+    the time limit came first) and terminated when it is true (mpe2's v4
+    scenarios, which test success first). Without ``terminate_on_success`` no
+    particle world terminates.
     """
 
     bodies: physics.Bodies
     spawn: np.ndarray
     max_cycles: int
     continuous: bool = False
+    terminate_on_success: bool = False
+    success_over_limit: bool = False
 
     def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, Any]]:
         raise TypeError(f"{type(self).__name__} must define _reward")
+
+    def _success(self, state: ParticleState) -> jax.Array:
+        raise TypeError(f"{type(self).__name__} must define _success to terminate on success")
+
+    def episode_end(self, state: ParticleState) -> tuple[jax.Array, jax.Array]:
+        """``(terminated, truncated)`` after a step that produced ``state``; never both true."""
+        limit = state.step >= self.max_cycles
+        if not self.terminate_on_success:
+            return jnp.zeros((), jnp.bool_), limit
+        success = self._success(state)
+        if self.success_over_limit:
+            return success, limit & ~success
+        return success & ~limit, limit
 
     def reset(self, key: jax.Array) -> tuple[jax.Array, ParticleState]:
         pos = physics.uniform_positions(key, self.spawn)
@@ -42,4 +65,5 @@ class ParticleWorld(MultiAgentEnv):
         # observe and _reward share their relative positions once compiled (XLA merges them).
         obs = self.observe(state)
         reward, info = self._reward(state)
-        return obs, state, reward, jnp.zeros((), jnp.bool_), state.step >= self.max_cycles, info
+        terminated, truncated = self.episode_end(state)
+        return obs, state, reward, terminated, truncated, info
