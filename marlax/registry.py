@@ -53,6 +53,10 @@ class Registry:
             raise TypeError(f"{config.__name__} needs a field {field!r} whose default is {name!r}")
         self._entries[name] = Entry(name, config, build, description)
 
+    def unregister(self, name: str) -> None:
+        """Remove the entry ``name`` (tests that register entries of their own clean up with it)."""
+        self._entries.pop(name, None)
+
     def _load(self) -> None:
         if not self._loaded:
             self._loaded = True

@@ -180,3 +180,25 @@ def test_three_recurrent_seeds_initialise_on_one_device():
     root = pathlib.Path(__file__).parents[2]
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1", "PYTHONPATH": str(root)}
     subprocess.run([sys.executable, "-c", RECURRENT_INIT], check=True, env=env, cwd=root, timeout=120)
+
+
+def test_a_run_that_diverges_before_its_first_checkpoint_says_nothing_was_kept(tmp_path):
+    config, preset = runner.resolve(None, TINY + ["algo.lr=1e38", "algo.max_grad_norm=1e30"], seeds=1)
+    run = RunDir(tmp_path / "nan")
+    with pytest.raises(runner.TrainingDiverged, match="no checkpoint had been written yet, so none is kept"):
+        runner.train(config, run, preset, progress=False, log=lambda _: None)
+    assert runner.Checkpoints(run.checkpoints).latest() is None
+
+
+def test_periodic_evaluation_is_logged_and_resumes_exactly(tmp_path):
+    extra = ["train.eval_every=2"]
+    full, _ = train(tmp_path, "full", extra)
+    rows = full.read_rows("eval.csv")
+    periodic = [r for r in rows if r["phase"] == "train"]
+    assert sorted({int(r["update"]) for r in periodic}) == [2, 4]  # the final evaluation covers update 6
+    assert {int(r["env_steps"]) for r in periodic} == {128, 256}
+    assert {r["mode"] for r in rows if r["phase"] == "final"} == {"sample", "random"}
+    part, _ = train(tmp_path, "part", extra, stop_after_chunks=2)
+    config, preset = runner.resolve(None, TINY + extra, seeds=2)
+    runner.train(config, part, preset, progress=False, log=lambda _: None)
+    assert (full.path / "eval.csv").read_text() == (part.path / "eval.csv").read_text()
