@@ -2,20 +2,32 @@
 
 Nothing here imports jax, so a script can set ``XLA_FLAGS`` before its first
 jax import (the host device count is fixed when jax starts).
+
+Results go to ``benchmarks/results/`` by default (:func:`add_output_arg`,
+:func:`result_path`): ``<script>.json`` for a run with the script's default
+settings, which is what the README's tables are generated from
+(``readme_tables.py``), and ``<script>--<changed settings>.json`` otherwise, so
+a shortened run never replaces the figures the README quotes.
 """
 
 from __future__ import annotations
 
+import argparse
+import datetime
 import importlib.metadata
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
 import time
 from collections.abc import Callable
 from typing import Any
+
+RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 PACKAGES = (
     "marlax",
@@ -106,10 +118,32 @@ def versions() -> dict[str, str | None]:
     return out
 
 
+def git_state() -> dict[str, Any] | None:
+    """The checked-out commit and whether tracked files differ from it (None outside a checkout)."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10
+        )
+        changed = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if commit.returncode != 0:
+        return None
+    return {"commit": commit.stdout.strip(), "modified": bool(changed.stdout.strip())}
+
+
 def machine() -> dict[str, Any]:
     """Facts about the machine and the software the figures depend on."""
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     info: dict[str, Any] = {
+        "measured_at": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "git": git_state(),
         "cpu": cpu_model(),
         "logical_cores": os.cpu_count(),
         "usable_cores": usable,
@@ -163,15 +197,54 @@ def parse_names(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
+def add_output_arg(parser: argparse.ArgumentParser) -> None:
+    """``--json-out``: where the JSON goes (default: :func:`result_path`; ``-``: stdout only)."""
+    parser.add_argument(
+        "--json-out",
+        default=None,
+        metavar="FILE",
+        help="write the JSON here (default: benchmarks/results/<script>.json for the default settings, "
+        "else a name listing the changed settings; '-': print only)",
+    )
+
+
+def result_path(name: str, parser: argparse.ArgumentParser, args: argparse.Namespace) -> str | None:
+    """Where a run's JSON goes: ``args.json_out`` if given (``-``: nowhere), else
+    ``benchmarks/results/<name>.json`` when every setting is the parser's default, else
+    ``benchmarks/results/<name>--<setting>=<value>...json`` naming the settings that differ."""
+    if args.json_out == "-":
+        return None
+    if args.json_out:
+        return args.json_out
+    changed = []
+    for dest, value in vars(args).items():  # in the order the options were added
+        if dest == "json_out":
+            continue
+        if value != parser.get_default(dest):
+            text = ",".join(map(str, value)) if isinstance(value, list) else str(value)
+            name_ = dest.replace("_", "-")
+            changed.append(name_ if isinstance(value, bool) else f"{name_}={text}")
+    suffix = re.sub(r"[^A-Za-z0-9_.,=+-]+", "_", "--".join(changed))
+    return os.path.join(RESULTS_DIR, f"{name}--{suffix}.json" if suffix else f"{name}.json")
+
+
 def emit(result: dict[str, Any], path: str | None) -> None:
-    """Print ``result`` as JSON and, when ``path`` is given, write it there too."""
+    """Print ``result`` as JSON and, when ``path`` is given, write it there too, atomically (a
+    temporary file in the same folder, then renamed over the target)."""
     text = json.dumps(result, indent=2, sort_keys=False)
     print(text)
     if path:
-        tmp = f"{path}.tmp"
-        with open(tmp, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmp, path)
+        folder = os.path.dirname(os.path.abspath(path))
+        os.makedirs(folder, exist_ok=True)
+        tmp = os.path.join(folder, f".{os.path.basename(path)}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "w") as f:
+                f.write(text + "\n")
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        print(f"wrote {path}", file=sys.stderr)
 
 
 class BusyLoad:

@@ -14,16 +14,18 @@ environments counts ``B`` env steps):
   ``--torch-threads`` threads, ``num_envs = B``, 25-step episodes, discrete
   actions), stepped from Python with done environments reset. Its physics,
   observations and action set (9 discrete moves) are VMAS's, not MPE's.
-* ``mpe2``: PettingZoo ``simple_spread_v3.parallel_env`` stepped in a Python
+* ``mpe2``: PettingZoo-API ``simple_spread_v3.parallel_env`` (mpe2 1.2 names it
+  ``simple_spread_v4``: the same scenario by default) stepped in a Python
   loop; ``B`` copies stepped one after another for ``B <= --mpe2-max-batch``,
   larger batches are skipped (listed under ``skipped``).
 
 Compilation is excluded: each contender runs once before timing. Then every
 repeat times each contender once, round-robin, and the figure is the median.
 The scans carry the observations so that nothing a learner would read is
-optimised away. Prints JSON (``--json-out`` also writes it to a file).
+optimised away. Prints JSON and writes it to ``benchmarks/results/`` (see
+``common.result_path``; ``--json-out`` chooses the file).
 
-    python benchmarks/env_throughput.py --batches 1,64,1024,4096 --marlax-devices 2
+    python benchmarks/env_throughput.py
 """
 
 from __future__ import annotations
@@ -156,13 +158,23 @@ def vmas_runner(batch: int, steps: int, threads: int) -> Callable[[], None]:
     return run
 
 
+def mpe2_module():
+    """mpe2's simple_spread module: ``simple_spread_v3`` (mpe2 < 1.2), else ``simple_spread_v4``, which
+    without ``terminate_on_success`` (off by default) is the same scenario."""
+    import importlib
+
+    try:
+        return importlib.import_module("mpe2.simple_spread_v3")
+    except ImportError:
+        return importlib.import_module("mpe2.simple_spread_v4")
+
+
 def mpe2_runner(batch: int, steps: int) -> Callable[[], None]:
     import numpy as np
-    from mpe2 import simple_spread_v3
 
+    module = mpe2_module()
     envs = [
-        simple_spread_v3.parallel_env(N=NUM_AGENTS, max_cycles=EPISODE, continuous_actions=False)
-        for _ in range(batch)
+        module.parallel_env(N=NUM_AGENTS, max_cycles=EPISODE, continuous_actions=False) for _ in range(batch)
     ]
     for i, env in enumerate(envs):
         env.reset(seed=i)
@@ -193,22 +205,28 @@ def main() -> None:
         default=200,
         help="steps per environment copy per timed repeat for the mpe2 Python loop",
     )
-    parser.add_argument("--repeats", type=int, default=5, help="timed repeats per contender (median kept)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed repeats per contender (median kept)")
     parser.add_argument("--libs", default=",".join(LIBS), help=f"comma-separated subset of {','.join(LIBS)}")
     parser.add_argument(
         "--marlax-devices",
         type=int,
-        default=1,
-        help="also run marlax split over this many XLA host devices (marlax_sharded)",
+        default=2,
+        help="also run marlax split over this many XLA host devices (marlax_sharded; 1: no)",
     )
-    parser.add_argument("--torch-threads", type=int, default=2, help="torch threads for VMAS")
+    parser.add_argument(
+        "--torch-threads",
+        type=int,
+        default=1,
+        help="torch threads for VMAS (default 1: with 2 threads on a 2-core machine shared with other "
+        "work, VMAS ran an order of magnitude slower than with 1, its threads waiting for each other)",
+    )
     parser.add_argument(
         "--mpe2-max-batch",
         type=int,
         default=64,
         help="largest batch the mpe2 Python loop runs (copies stepped in turn)",
     )
-    parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
+    common.add_output_arg(parser)
     args = parser.parse_args()
 
     libs = common.parse_names(args.libs)
@@ -305,9 +323,10 @@ def main() -> None:
             "(a second untimed repeat follows before timing)",
             "vmas": "VMAS's own simple_spread scenario: its physics, 14-dim observations, 9 discrete actions",
             "jaxmarl": "jaxmarl's step computes a reset for every environment on every step (its auto-reset)",
+            "mpe2": f"{mpe2_module().__name__} parallel_env in a Python loop" if "mpe2" in libs else None,
         },
     }
-    common.emit(result, args.json_out)
+    common.emit(result, common.result_path("env_throughput", parser, args))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ Compilation is excluded (two untimed calls first); the repeats alternate
 between contenders and the median is reported, with ratios of marlax at each
 batch to the reference at batch 1.
 
-    python benchmarks/grid_throughput.py --batches 1,1024,4096
+    python benchmarks/grid_throughput.py
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ def main() -> None:
     parser.add_argument("--python-steps", type=int, default=1000, help="reference steps per copy per repeat")
     parser.add_argument("--ref-max-batch", type=int, default=1, help="largest batch the reference loop runs")
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per contender (median kept)")
-    parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
+    common.add_output_arg(parser)
     args = parser.parse_args()
     worlds = common.parse_names(args.worlds)
     if set(worlds) - set(WORLDS):
@@ -187,7 +187,7 @@ def main() -> None:
             "first_call_s": "the untimed first repeat, which includes compilation for marlax",
         },
     }
-    common.emit(result, args.json_out)
+    common.emit(result, common.result_path("grid_throughput", parser, args))
 
 
 if __name__ == "__main__":

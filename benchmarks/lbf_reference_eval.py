@@ -28,7 +28,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--total-steps", type=int, default=400_000, help="env steps to train")
     parser.add_argument("--episodes", type=int, default=40, help="reference episodes per mode")
-    parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
+    common.add_output_arg(parser)
     args = parser.parse_args()
     import gymnasium as gym
     import jax
@@ -38,16 +38,17 @@ def main() -> None:
 
     from marlax.experiment import runner
 
+    load_start = common.load_average()
     config, _ = runner.resolve(PRESET, [f"train.total_steps={args.total_steps}"], seeds=1)
-    compiled = runner.compile_trainer(config)
+    compiled = runner.compile_learner(config)
     state = compiled.start(runner.seed_keys(config, slots=compiled.slots))
-    done, chunk = 0, compiled.trainer.chunk_updates
+    done, chunk = 0, compiled.learner.chunk_updates
     while done < config.num_updates:
         length = min(chunk, config.num_updates - done)
         state, metrics = compiled.chunk(state, np.int32(length))
         done += length
     train_return = float(np.nanmean(np.asarray(metrics["episode_return"])[:, :length]))
-    policy = compiled.trainer.policy
+    policy = compiled.learner.policy
     actor = jax.tree_util.tree_map(lambda x: x[0], state.params)["actor"]
     # Policy.act carries a recurrent actor's state from step to step (feed-forward: an empty one).
     act = jax.jit(
@@ -86,8 +87,10 @@ def main() -> None:
             "final_training_return": round(train_return, 4),
             "reference_env": results,
             "machine": common.machine(),
+            "load_average_start": load_start,
+            "load_average_end": common.load_average(),
         },
-        args.json_out,
+        common.result_path("lbf_reference_eval", parser, args),
     )
 
 

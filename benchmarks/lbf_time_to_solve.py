@@ -82,7 +82,7 @@ def main() -> None:
         "--devices", type=int, default=0, help="XLA host devices for the seeds (0: one per core)"
     )
     parser.add_argument("--compile-cache", default=None, help="persistent compilation cache folder")
-    parser.add_argument("--json-out", default=None, help="also write the JSON to this file")
+    common.add_output_arg(parser)
     args = parser.parse_args()
     common.force_host_devices(args.devices, marlax_flags=True)
     import jax
@@ -99,9 +99,9 @@ def main() -> None:
     load_start, ticks_start = common.load_average(), common.cpu_ticks()
 
     config, preset = runner.resolve(args.preset, args.set, seeds=args.seeds)
-    compiled = runner.compile_trainer(config, args.chunk_updates or None)
-    trainer = compiled.trainer
-    chunk = trainer.chunk_updates
+    compiled = runner.compile_learner(config, args.chunk_updates or None)
+    learner = compiled.learner
+    chunk = learner.chunk_updates
     keys = runner.seed_keys(config, slots=compiled.slots)  # one key per seed slot (runner.seed_slots)
     eval_keys = runner.seed_keys(config, runner.EVAL_SEED_OFFSET, slots=compiled.slots)
 
@@ -110,7 +110,7 @@ def main() -> None:
         return fn.lower(*specs).compile(), time.perf_counter() - start
 
     def evaluator(mode, params):
-        return timed_compile(runner.evaluator(trainer, args.eval_episodes, mode), params, eval_keys)
+        return timed_compile(runner.evaluator(learner, args.eval_episodes, mode), params, eval_keys)
 
     start = time.perf_counter()
     # As `marlax train` does (runner.prepare): the chunk and the evaluator compile in threads while
@@ -217,7 +217,7 @@ def main() -> None:
         "eval_s": round(eval_s, 3),
         "curve": curve,
     }
-    common.emit(result, args.json_out)
+    common.emit(result, common.result_path("lbf_time_to_solve", parser, args))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from marlax import hostflags
+from marlax.studies.cli import register as register_study_commands
 
 app = typer.Typer(
     add_completion=False,
@@ -173,6 +174,9 @@ def presets() -> None:
     Console().print(table)
 
 
+register_study_commands(app)
+
+
 def raise_error(message: str) -> None:
     from marlax.errors import MarlaxError
 
@@ -185,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     from marlax.errors import MarlaxError
 
     try:
-        app(args=argv, standalone_mode=False)
+        # Without standalone mode click returns a command's exit code (typer.Exit) instead of raising.
+        code = app(args=argv, standalone_mode=False)
     except MarlaxError as err:
         typer.echo(f"error: {err}", err=True)
         return 2
@@ -199,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         typer.echo(f"error: {err.format_message()} (see `marlax --help`)", err=True)  # type: ignore[attr-defined]
         return 2
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 def _is_usage_error(err: BaseException) -> bool:

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlax.algos.actor_critic import Batch, ActorCriticState, ValueNorm
+from marlax.algos.actor_critic import ActorCriticState, Batch, ValueNorm
 from marlax.experiment.runner import compile_learner, resolve
 from tests.experiment.tiny import tiny
 

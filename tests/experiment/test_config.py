@@ -67,7 +67,9 @@ def test_derived_values_are_properties():
 
 
 def test_a_field_of_another_learner_is_a_one_line_error():
-    with pytest.raises(MarlaxError, match=r"algo.clip_eps does not belong to algo.name=a2c .*; its fields: name,"):
+    with pytest.raises(
+        MarlaxError, match=r"algo.clip_eps does not belong to algo.name=a2c .*; its fields: name,"
+    ):
         cfg.from_dict({"algo": {"name": "a2c", "clip_eps": 0.1}})
     config = cfg.from_dict({"algo": {"name": "a2c", "lr": 1e-3, "num_steps": 5}})
     assert type(config.algo).__name__ == "A2CConfig" and config.algo.lr == pytest.approx(1e-3)
