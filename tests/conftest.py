@@ -12,6 +12,10 @@ _CACHE = pathlib.Path(
 )
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+# Start the backend now, with the environment's flags: otherwise whichever test first calls
+# `marlax.cli.main` in-process would fix this process's device count and LLVM level for every later
+# test (hostflags.configure sets XLA_FLAGS before JAX starts), and results would depend on test order.
+jax.devices()
 
 
 def _fail_reference_skips(report) -> None:
@@ -43,3 +47,16 @@ def pytest_runtest_makereport(item, call):
     report = yield
     _fail_reference_skips(report)
     return report
+
+
+@pytest.fixture(autouse=True)
+def _restore_xla_flags():
+    """``marlax.cli.main`` sets ``XLA_FLAGS`` for its process (``hostflags.configure``); tests that call
+    it in-process must not hand those flags to the subprocesses of later tests (another LLVM level
+    rounds floats differently, and runs compared across processes must compile alike)."""
+    before = os.environ.get("XLA_FLAGS")
+    yield
+    if before is None:
+        os.environ.pop("XLA_FLAGS", None)
+    else:
+        os.environ["XLA_FLAGS"] = before
