@@ -80,10 +80,13 @@ class PerAgentNetwork:
         obs = jnp.zeros((self.inputs.obs_dim,))
         carry = jnp.zeros((self.carry_size,))
         crit = jnp.zeros((self.inputs.critic_dim,))
-        actor = jax.vmap(self.actor_module.init, in_axes=(0, None, None, None))(
-            jax.random.split(actor_key, k), obs, carry, jnp.ones((1,))
+        # One set after another (lax.map), not vmapped: XLA:CPU (jax 0.10.2) deadlocked in the batched QR
+        # of the orthogonal initialisers when several sets were initialised inside a map over seeds.
+        actor = jax.lax.map(
+            lambda key: self.actor_module.init(key, obs, carry, jnp.ones((1,))),
+            jax.random.split(actor_key, k),
         )
-        critic = jax.vmap(self.critic_module.init, in_axes=(0, None))(jax.random.split(critic_key, k), crit)
+        critic = jax.lax.map(lambda key: self.critic_module.init(key, crit), jax.random.split(critic_key, k))
         return {"actor": actor, "critic": critic}
 
     def _per_agent(self, module: nn.Module, params: Params, *xs: jax.Array, method: Any = None) -> Any:
