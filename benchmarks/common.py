@@ -197,6 +197,15 @@ def parse_names(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
+def parse_choices(parser: argparse.ArgumentParser, text: str, allowed: Any, what: str) -> list[str]:
+    """The comma-separated names of ``text``; an argparse error names any not in ``allowed``."""
+    names = parse_names(text)
+    unknown = sorted(set(names) - set(allowed))
+    if unknown:
+        parser.error(f"unknown {what} {unknown}; allowed: {', '.join(allowed)}")
+    return names
+
+
 def add_output_arg(parser: argparse.ArgumentParser) -> None:
     """``--json-out``: where the JSON goes (default: :func:`result_path`; ``-``: stdout only)."""
     parser.add_argument(

@@ -229,10 +229,7 @@ def main() -> None:
     common.add_output_arg(parser)
     args = parser.parse_args()
 
-    libs = common.parse_names(args.libs)
-    unknown = sorted(set(libs) - set(LIBS))
-    if unknown:
-        parser.error(f"unknown libs {unknown}; allowed: {', '.join(LIBS)}")
+    libs = common.parse_choices(parser, args.libs, LIBS, "libs")
     if args.marlax_devices < 2 and "marlax_sharded" in libs:
         libs.remove("marlax_sharded")
     common.force_host_devices(max(args.marlax_devices, 1))

@@ -115,9 +115,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per contender (median kept)")
     common.add_output_arg(parser)
     args = parser.parse_args()
-    worlds = common.parse_names(args.worlds)
-    if set(worlds) - set(WORLDS):
-        parser.error(f"unknown worlds {sorted(set(worlds) - set(WORLDS))}; allowed: {', '.join(WORLDS)}")
+    worlds = common.parse_choices(parser, args.worlds, WORLDS, "worlds")
     import jax
 
     jax.config.update("jax_platforms", "cpu")

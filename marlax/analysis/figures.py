@@ -11,6 +11,7 @@ import dataclasses
 import pathlib
 import warnings
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +103,13 @@ def learning_curves(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
+    save_figure(fig, path)
+
+
+def save_figure(fig: Any, path: pathlib.Path) -> None:
+    """Write ``fig`` to ``path`` (PNG) atomically and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pathlib
-import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -31,29 +30,10 @@ def learning_curve(
     key: str = "episode_return",
     random_return: float | None = None,
 ) -> None:
-    """Plot mean ± std across seeds of ``key`` against environment steps to ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Plot mean ± std across seeds of ``key`` against environment steps to ``path`` (PNG): one run's
+    curve, drawn as a study draws each method's (:func:`~marlax.analysis.figures.learning_curves`)."""
+    from marlax.analysis.figures import Curve, colours, learning_curves
 
     steps, values = seed_curves(rows, key)
-    with warnings.catch_warnings():  # updates in which no episode ended are NaN for every seed
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    ax.plot(steps, mean, label=f"mean of {values.shape[0]} seeds")
-    ax.fill_between(steps, mean - std, mean + std, alpha=0.3, label="± std across seeds")
-    if random_return is not None:
-        ax.axhline(random_return, color="grey", linestyle="--", label="uniform random policy")
-    ax.set_xlabel("environment steps (per seed)")
-    ax.set_ylabel("episode return (sum over agents)")
-    ax.set_title(title)
-    ax.legend(loc="lower right")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    tmp.replace(path)
+    method = "training return"
+    learning_curves(path, title, [Curve(method, steps, values)], colours([method]), reference=random_return)

@@ -137,6 +137,13 @@ class AutoReset(Wrapper):
         return obs, state, reward, terminated, truncated, info
 
 
+def append_agent_id(x: jax.Array) -> jax.Array:
+    """``x [..., N, D]`` with agent ``i``'s one-hot id appended to its row: ``[..., N, D + N]``."""
+    n = x.shape[-2]
+    ids = jnp.broadcast_to(jnp.eye(n, dtype=x.dtype), (*x.shape[:-1], n))
+    return jnp.concatenate([x, ids], axis=-1)
+
+
 class AgentId(Wrapper):
     """Append a one-hot agent id to every observation: ``[N, D] -> [N, D + N]``."""
 
@@ -146,8 +153,7 @@ class AgentId(Wrapper):
         self.spec = dataclasses.replace(env.spec, obs_sizes=(d + n,) * n)
 
     def _with_id(self, obs: jax.Array) -> jax.Array:
-        n = self.spec.num_agents
-        return jnp.concatenate([obs, jnp.eye(n, dtype=obs.dtype)], axis=-1)
+        return append_agent_id(obs)
 
     def reset(self, key):
         obs, state = self.env.reset(key)

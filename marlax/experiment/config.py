@@ -231,14 +231,21 @@ def _switch_entry(registry: Registry, current: Any, value: Mapping[str, Any], wh
     return current
 
 
-def parse_override(text: str) -> dict[str, Any]:
-    """``"a.b=value"`` -> ``{"a": {"b": value}}`` with ``value`` parsed as YAML."""
+def split_setting(text: str, label: str, form: str) -> tuple[str, str]:
+    """``"a.b=rest"`` -> ``("a.b", "rest")``; an error names ``label`` (``override``, ``--grid``) and
+    the ``form`` it must have otherwise."""
     if "=" not in text:
-        raise MarlaxError(f"override {text!r} must look like key=value, e.g. algo.lr=3e-4")
+        raise MarlaxError(f"{label} {text!r} must look like {form}")
     key, raw = text.split("=", 1)
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
-        raise MarlaxError(f"override {text!r} has an empty key")
+        raise MarlaxError(f"{label} {text!r} has an empty key")
+    return key, raw
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """``"a.b=value"`` -> ``{"a": {"b": value}}`` with ``value`` parsed as YAML."""
+    key, raw = split_setting(text, "override", "key=value, e.g. algo.lr=3e-4")
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except yaml.YAMLError:

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlax.envs.core import Entities, MultiAgentEnv
+from marlax.envs.wrappers import append_agent_id
 from marlax.errors import MarlaxError
 from marlax.networks.base import Network, NetworkInputs
 from marlax.registry import NETWORKS
@@ -104,10 +105,7 @@ class Policy:
 
     def with_id(self, obs: jax.Array) -> jax.Array:
         """``obs [..., N, D]`` with a one-hot agent id appended when the scheme asks for one."""
-        if not self.assignment.agent_id:
-            return obs
-        ids = jnp.broadcast_to(jnp.eye(self.num_agents, dtype=obs.dtype), (*obs.shape[:-1], self.num_agents))
-        return jnp.concatenate([obs, ids], axis=-1)
+        return append_agent_id(obs) if self.assignment.agent_id else obs
 
     def critic_input(self, obs: jax.Array, global_state: jax.Array | None = None) -> jax.Array:
         """``[..., N, C]``: the observation (with the agent id where the scheme appends it), or for a
@@ -116,10 +114,8 @@ class Policy:
             return self.with_id(obs)
         if global_state is None:
             raise MarlaxError("a centralised critic needs the global state (pass state=env.global_state(s))")
-        n = obs.shape[-2]
         state = jnp.broadcast_to(global_state[..., None, :], (*obs.shape[:-1], global_state.shape[-1]))
-        ids = jnp.broadcast_to(jnp.eye(n, dtype=obs.dtype), (*obs.shape[:-1], n))
-        return jnp.concatenate([state, ids], axis=-1)
+        return append_agent_id(state.astype(obs.dtype))
 
     def step(
         self,

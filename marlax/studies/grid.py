@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from marlax.errors import MarlaxError
+from marlax.experiment.config import split_setting
 
 
 def split_values(text: str) -> list[str]:
@@ -39,12 +40,7 @@ def split_values(text: str) -> list[str]:
 
 def parse_option(text: str) -> tuple[str, list[str]]:
     """``"KEY=V1,V2"`` (a ``--grid`` option) -> ``("KEY", ["V1", "V2"])``."""
-    if "=" not in text:
-        raise MarlaxError(f"--grid {text!r} must look like KEY=V1,V2, e.g. sharing.scheme=none,full")
-    key, raw = text.split("=", 1)
-    key = key.strip()
-    if not key or any(not part for part in key.split(".")):
-        raise MarlaxError(f"--grid {text!r} has an empty key")
+    key, raw = split_setting(text, "--grid", "KEY=V1,V2, e.g. sharing.scheme=none,full")
     return key, split_values(raw)
 
 

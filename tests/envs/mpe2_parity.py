@@ -235,3 +235,17 @@ def assert_same_episode_ends(ep: Episodes, got: dict[str, np.ndarray]) -> None:
     np.testing.assert_array_equal(got["terminated"][ep.valid], ep.terminated[ep.valid])
     np.testing.assert_array_equal(got["truncated"][ep.valid], ep.truncated[ep.valid])
     assert not np.any(got["terminated"] & got["truncated"])
+
+
+def check_episodes(ref, name: str, options: dict, version: int, seeds, steps: int) -> tuple[Episodes, dict]:
+    """Whole float64 episodes of the live reference ``ref`` (built with ``options``) against marlax's
+    ``name-v{version}``: equal observation sizes, observations, rewards, states and episode ends."""
+    ep = reference_episodes(ref, seeds, steps, options.get("continuous_actions", False), version=version)
+    assert ep.env.spec.name == f"{name}-v{version}"
+    assert ep.env.spec.obs_sizes == tuple(ref.observation_space(a).shape[0] for a in ref.possible_agents)
+    with jax.enable_x64(True):
+        got = marlax_episodes(ep, jnp.float64)
+    err = worst_errors(ep, got)
+    assert max(err.values()) < 1e-5, err
+    assert_same_episode_ends(ep, got)
+    return ep, got

@@ -16,12 +16,10 @@ import marlax
 from marlax.envs.particle.physics import ParticleState
 from marlax.errors import MarlaxError
 from marlax.interop.reference import mpe2_state
+from tests.envs.mpe2_parity import check_episodes as parity_episodes
 from tests.envs.mpe2_parity import (
-    assert_same_episode_ends,
-    marlax_episodes,
     marlax_transitions,
     reference_episodes,
-    worst_errors,
     write_state,
 )
 from tests.reference_packages import require
@@ -34,16 +32,9 @@ STEPS = 25
 
 def check_episodes(options, version, seeds):
     """Whole float64 episodes: equal observations, rewards, states and episode ends."""
-    ref = simple_spread_v4.parallel_env(**options)
-    ep = reference_episodes(ref, seeds, STEPS, options.get("continuous_actions", False), version=version)
-    assert ep.env.spec.name == f"simple_spread-v{version}"
-    assert ep.env.spec.obs_sizes == tuple(ref.observation_space(a).shape[0] for a in ref.possible_agents)
-    with jax.enable_x64(True):
-        got = marlax_episodes(ep, jnp.float64)
-    err = worst_errors(ep, got)
-    assert max(err.values()) < 1e-5, err
-    assert_same_episode_ends(ep, got)
-    return ep, got
+    return parity_episodes(
+        simple_spread_v4.parallel_env(**options), "simple_spread", options, version, seeds, STEPS
+    )
 
 
 @pytest.mark.parametrize(

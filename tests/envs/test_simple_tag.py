@@ -16,13 +16,11 @@ import marlax
 from marlax.envs.particle.physics import ParticleState
 from marlax.envs.particle.simple_tag import boundary_penalty
 from marlax.errors import MarlaxError
+from tests.envs.mpe2_parity import check_episodes as parity_episodes
 from tests.envs.mpe2_parity import (
-    assert_same_episode_ends,
-    marlax_episodes,
     marlax_transitions,
     reference_episodes,
     reference_transitions,
-    worst_errors,
 )
 from tests.reference_packages import require
 
@@ -34,15 +32,9 @@ STEPS = 25
 
 def check_episodes(options, version, seeds):
     """Whole float64 episodes: equal observations (true sizes, zero padding), rewards, states and ends."""
-    ref = simple_tag_v4.parallel_env(**options)
-    ep = reference_episodes(ref, seeds, STEPS, options.get("continuous_actions", False), version=version)
-    assert ep.env.spec.name == f"simple_tag-v{version}"
-    assert ep.env.spec.obs_sizes == tuple(ref.observation_space(a).shape[0] for a in ref.possible_agents)
-    with jax.enable_x64(True):
-        got = marlax_episodes(ep, jnp.float64)
-    err = worst_errors(ep, got)
-    assert max(err.values()) < 1e-5, err
-    assert_same_episode_ends(ep, got)
+    ep, got = parity_episodes(
+        simple_tag_v4.parallel_env(**options), "simple_tag", options, version, seeds, STEPS
+    )
     # The padding of good agents' rows is zero (the reference rows were zero-padded too).
     sizes = ep.env.spec.obs_sizes
     assert np.all(got["obs"][:, :, sizes.index(min(sizes)) :, min(sizes) :] == 0)
