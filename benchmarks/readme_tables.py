@@ -47,9 +47,6 @@ def load_results(folder: pathlib.Path = RESULTS) -> dict[str, dict[str, Any]]:
     return out
 
 
-# --- formatting ------------------------------------------------------------------------------
-
-
 def count(x: float | None) -> str:
     return "-" if x is None else f"{x:,.0f}"
 
@@ -126,9 +123,6 @@ def version(data: dict[str, Any], package: str) -> str:
     return data["machine"]["versions"].get(package) or "?"
 
 
-# --- the machine -----------------------------------------------------------------------------
-
-
 def machine_text(results: dict[str, dict[str, Any]]) -> list[str]:
     facts = {}
     for name, data in results.items():
@@ -169,9 +163,6 @@ def machine_text(results: dict[str, dict[str, Any]]) -> list[str]:
         "shared with other work, so each table gives the load averages (1 minute, as `uptime` prints "
         "them) seen while it ran, and ratios within a table are the figures to compare."
     ]
-
-
-# --- the benchmarks --------------------------------------------------------------------------
 
 
 def env_section(data: dict[str, Any]) -> list[str]:
@@ -391,9 +382,6 @@ def render(results: dict[str, dict[str, Any]]) -> str:
     lines += train_section(results["train_throughput"])
     lines += lbf_section(results["lbf_time_to_solve"])
     return "\n".join(lines).rstrip("\n") + "\n"
-
-
-# --- the README ------------------------------------------------------------------------------
 
 
 def split_readme(text: str) -> tuple[str, str, str]:

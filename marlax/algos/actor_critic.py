@@ -35,10 +35,9 @@ from marlax.algos.base import Placement, scan_updates
 from marlax.envs.core import Box, Entities, MultiAgentEnv
 from marlax.envs.wrappers import EpisodeStats, VecEnv
 from marlax.fields import check, doc
-from marlax.networks import policy as policies
 from marlax.networks.policy import Policy
+from marlax.policy import from_config
 from marlax.registry import LEARNERS
-from marlax.sharing.assignment import Assignment, resolve
 
 
 @dataclasses.dataclass(frozen=True)
@@ -573,29 +572,8 @@ def build(config: Any, env: MultiAgentEnv, placement: Placement | None = None) -
     :class:`~marlax.envs.wrappers.VecEnv` agrees over on whether to reset.
     """
     placement = placement or Placement()
-    return make(
-        config,
-        env,
-        data_axis=placement.data_axis,
-        data_shards=placement.data_shards,
-        seed_axis=placement.seed_axis,
-    )
-
-
-def make(
-    config: Any,
-    env: MultiAgentEnv,
-    assignment: Assignment | None = None,
-    data_axis: str | None = None,
-    data_shards: int = 1,
-    reset_slots: int | None = None,
-    seed_axis: str | None = None,
-) -> ActorCritic:
-    """:func:`build` with an explicit ``assignment`` (default: ``config.sharing.scheme``) and
-    :class:`~marlax.envs.wrappers.VecEnv`'s ``reset_slots`` (None: its default for the world)."""
-    assignment = assignment or resolve(config.sharing.scheme, env.spec)
     algo = config.algo
-    policy = policies.build(env, config.network, assignment, centralised=algo.critic == "centralised")
+    policy, _ = from_config(config, env)  # the policy marlax.policy.load rebuilds from the run
     total = config.num_updates * algo.epochs * algo.minibatches
     lr = optax.linear_schedule(algo.lr, 0.0, total) if algo.anneal_lr else algo.lr
     # The optimiser works on one flat vector of all parameters: a handful of fused ops per step
@@ -605,12 +583,13 @@ def make(
     )
     vec = VecEnv(
         EpisodeStats(env),
-        algo.num_envs // data_shards,
-        reset_slots,
-        seed_axis,
+        algo.num_envs // placement.data_shards,
+        sync_axis=placement.seed_axis,
         final_entities=policy.needs_entities,
     )
-    return ActorCritic(config, env, policy, vec, tx, config.chunk_updates, data_axis, data_shards)
+    return ActorCritic(
+        config, env, policy, vec, tx, config.chunk_updates, placement.data_axis, placement.data_shards
+    )
 
 
 LEARNERS.register("ppo", PPOConfig, build, "PPO: clipped surrogate, GAE (IPPO, MAPPO)")

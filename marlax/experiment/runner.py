@@ -163,6 +163,10 @@ def compile_learner(config: cfg.Config, chunk_updates: int | None = None) -> Com
     core); otherwise (one seed, or 3 on 2 cores) every seed trains data-parallel, its
     environments split over the devices.
     """
+    if chunk_updates is not None:
+        config = dataclasses.replace(
+            config, train=dataclasses.replace(config.train, chunk_updates=chunk_updates)
+        )
     env = make(config.env.id, **config.env.options)
     shards = data_shards(config)
     slots = config.train.seeds if shards > 1 else seed_slots(config.train.seeds)
@@ -171,8 +175,6 @@ def compile_learner(config: cfg.Config, chunk_updates: int | None = None) -> Com
     # Vmapped seeds agree on whether to reset (VecEnv's sync_axis), so the reset stays a real branch.
     placement = Placement("env" if shards > 1 else None, shards, None if local == 1 else SEED_AXIS)
     learner = algos.build(config, env, placement)
-    if chunk_updates is not None:
-        learner = dataclasses.replace(learner, chunk_updates=chunk_updates)
     if shards > 1:
         return _data_parallel(config, env, placement, learner, slots)
     init = jax.jit(init_seeds(learner.init, slots), compiler_options=run_once_options())
@@ -494,11 +496,11 @@ def evaluator(learner: Learner, num_episodes: int, mode: str) -> Callable:
 def policy_evaluator(env: Any, policy: Any, num_episodes: int, mode: str) -> Callable:
     """:func:`evaluator` for a world and a policy (no learner needed)."""
     cache = _EVALUATORS.setdefault(policy, {})
-    if (id(env), num_episodes, mode) not in cache:
-        cache[id(env), num_episodes, mode] = jax.jit(
+    if (env, num_episodes, mode) not in cache:
+        cache[env, num_episodes, mode] = jax.jit(
             jax.vmap(lambda p, k: episodes(env, policy, p, k, num_episodes, mode))
         )
-    return cache[id(env), num_episodes, mode]
+    return cache[env, num_episodes, mode]
 
 
 def evaluate(

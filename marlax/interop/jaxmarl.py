@@ -271,7 +271,6 @@ class JaxMARLWorld(MultiAgentEnv):
     def __init__(self, env: Any, name: str = "jaxmarl"):
         self._setup(env, name)
 
-    # ----------------------------------------------------------------- construction
     def _setup(
         self,
         env: Any,
@@ -327,7 +326,6 @@ class JaxMARLWorld(MultiAgentEnv):
         keys = [(label.get(a), obs_sizes[i], spaces[i]) for i, a in enumerate(self.agent_names)]
         return tuple(order.setdefault(k, len(order)) for k in keys)
 
-    # ----------------------------------------------------------------- conversions
     def _stack_obs(self, obs: dict[str, jax.Array]) -> jax.Array:
         d = self.spec.obs_dim
         rows = []
@@ -351,7 +349,6 @@ class JaxMARLWorld(MultiAgentEnv):
     def _stack_agents(self, values: dict[str, jax.Array], dtype: Any) -> jax.Array:
         return jnp.stack([jnp.asarray(values[a], dtype).reshape(()) for a in self.agent_names])
 
-    # ----------------------------------------------------------------- contract
     def reset(self, key: jax.Array) -> tuple[jax.Array, JaxMARLState]:
         obs, world = self.jaxmarl_env.reset(key)
         return self._stack_obs(obs), JaxMARLState(step=jnp.zeros((), jnp.int32), world=_strong(world))

@@ -177,7 +177,6 @@ class MarlaxParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> gymnasium.spaces.Space:
         return self.action_spaces[agent]
 
-    # ------------------------------------------------------------------ episode
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             self._key = jax.random.PRNGKey(int(seed) % 2**32)
@@ -248,7 +247,6 @@ class MarlaxParallelEnv(ParallelEnv):
                 offset += 1
         return infos
 
-    # ------------------------------------------------------------------ views
     def state(self) -> np.ndarray:
         if self._state is None:
             raise MarlaxError(f"{self.spec.name}: call reset() before state()")

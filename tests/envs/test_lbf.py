@@ -16,9 +16,10 @@ from marlax.envs.grid.lbf import EAST, LOAD, MOVES, NONE, NORTH, SOUTH, WEST, LB
 from marlax.errors import MarlaxError
 from marlax.interop.lbf_reference import lbforaging_state, write_lbforaging_state
 from tests.envs.conformance import check_env
+from tests.reference_packages import require
 
-gym = pytest.importorskip("gymnasium")
-lbforaging = pytest.importorskip("lbforaging")
+gym = require("gymnasium")
+lbforaging = require("lbforaging")
 from lbforaging.foraging.environment import ForagingEnv  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")

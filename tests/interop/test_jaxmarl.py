@@ -16,10 +16,11 @@ from marlax.errors import MarlaxError
 from marlax.interop import jaxmarl as mj
 from marlax.sharing.assignment import resolve
 from tests.envs.conformance import check_env
+from tests.reference_packages import require
 
-with contextlib.suppress(MarlaxError):  # without jaxmarl, importorskip below says so
+with contextlib.suppress(MarlaxError):  # without jaxmarl, require below says so
     mj.import_jaxmarl()  # quietly: jaxmarl prints on import and resets sys.stdout
-pytest.importorskip("jaxmarl")
+require("jaxmarl")
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +142,7 @@ def test_heterogeneous_mpe_is_padded_and_typed():
 
 
 def test_pettingzoo_on_adapted_worlds(smax):
-    pytest.importorskip("pettingzoo")
+    require("pettingzoo")
     from pettingzoo.test import parallel_api_test, parallel_seed_test
 
     from marlax.interop.pettingzoo import to_parallel

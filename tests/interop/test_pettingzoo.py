@@ -5,7 +5,9 @@ import jax
 import numpy as np
 import pytest
 
-pytest.importorskip("pettingzoo")
+from tests.reference_packages import require
+
+require("pettingzoo")
 
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
 

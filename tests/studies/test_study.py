@@ -18,6 +18,7 @@ from marlax.studies.layout import StudyDir
 from marlax.studies.local import LocalExecutor
 from marlax.studies.ray_executor import worker_flags
 from tests.analysis.fake_runs import fake_run
+from tests.reference_packages import require
 from tests.studies.tiny_study import LABELS, tiny_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -171,7 +172,7 @@ def test_a_directory_holding_another_study_is_refused(local_study, tmp_path):
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # Ray starts its processes from this one
 def test_ray_executor_matches_the_local_executor(local_study, tmp_path):
-    ray = pytest.importorskip("ray")  # the test extra installs ray, so this runs in CI
+    ray = require("ray")  # the test extra installs ray
     from marlax.studies.ray_executor import RayExecutor
 
     reference = local_study
