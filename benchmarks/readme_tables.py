@@ -469,14 +469,26 @@ def sac_section(data: dict[str, Any]) -> list[str]:
         for name, e in res.items()
     ]
     rounds = max(len(e["chunk_s"]) for e in res.values())
-    actions = "continuous" if options.get("continuous_actions") else "discrete"
+    if options.get("force_actions"):
+        actions = "two forces in [-1, 1] as"
+    else:
+        actions = "continuous" if options.get("continuous_actions") else "discrete"
+    scripted = options.get("scripted")
+    prey = f"{options['num_good']} prey" + (
+        f" acting by the {options.get('script', 'random')} script" if scripted else ""
+    )
+    settings = (
+        f"the presets {', '.join(f'`{p}`' for p in data['presets'].values())}"
+        if data.get("presets")
+        else "each learner at its defaults"
+    )
     lines = [
         f"**SAC against IPPO**, env steps per second (updates included) on the tracking task, "
         f"`benchmarks/sac_throughput.py`: `{task['env']['id']}` with {options['num_adversaries']} "
-        f"predators, {options['num_good']} prey, {options['num_obstacles']} obstacles, "
+        f"predators, {prey}, {options['num_obstacles']} obstacles, "
         f"{options['max_cycles']}-step episodes, {actions} actions, gamma {data['gamma']}, {hidden} "
-        f"networks, parameters shared, {plural(task['train']['seeds'], 'seed')}; each learner at its "
-        f"defaults, one chunk per timed call, {plural(rounds, 'round')}, medians ({load_text(data)}):",
+        f"networks, parameters shared, {plural(task['train']['seeds'], 'seed')}; {settings}, "
+        f"one chunk per timed call, {plural(rounds, 'round')}, medians ({load_text(data)}):",
         "",
         *table(
             ["learner", "env steps per update", "updates per chunk", "env steps/s", "compile s"],

@@ -1,14 +1,16 @@
 """SAC's training throughput on the tracking task beside IPPO's, in one run, and what checkpoints cost.
 
-The task is the tracking paper's setting of ``simple_tag-v4``: 4 predators, 2 prey, no obstacles,
-100-step episodes, continuous actions, gamma 0.95; 64x64 tanh networks, parameters shared by all
-agents (``sharing.scheme=full``), one seed. Contenders, timed in turn every round (``--repeats``
-rounds, medians reported):
+The task is the tracking study's cooperative setting (``marlax reproduce tracking``): the
+``tracking_world`` preset (simple_tag-v4, 4 predators, 2 prey, no obstacles, 100-step episodes,
+two forces in [-1, 1] as actions, 64x64 networks) with the prey scripted (uniformly random), the
+4 predators sharing one parameter set, one seed. Contenders, timed in turn every round
+(``--repeats`` rounds, medians reported):
 
-* ``sac``: ``algo.name=sac`` at its defaults (16 worlds x 1 step per update, one gradient step of
-  256 transitions per update, a 100k-transition buffer); the timed chunks start after the buffer
+* ``sac``: the ``sac_tracking`` preset (32 worlds x 1 step per update, one gradient step of 256
+  transitions per update, a 100k-transition buffer); the timed chunks start after the buffer
   holds ``learning_starts`` transitions, so every timed update includes its gradient step;
-* ``ippo``: ``algo.name=ppo`` at its defaults (16 worlds x 128 steps, 4 epochs x 4 minibatches).
+* ``ippo``: the ``ppo_tracking`` preset with the same scripted prey and shared parameters (PPO's
+  defaults otherwise: 16 worlds x 100 steps, 4 epochs x 4 minibatches).
 
 Env steps per second count the steps collected, updates included (``--steps`` per chunk, rounded
 to whole updates). Then the SAC state is checkpointed as the runner does (orbax, synchronous), with
@@ -30,18 +32,10 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
+PRESETS = {"sac": "sac_tracking", "ppo": "ppo_tracking"}
+# What both contenders share: the study's cooperative task (scripted random prey), shared parameters.
 TASK = {
-    "env": {
-        "id": "simple_tag-v4",
-        "options": {
-            "num_adversaries": 4,
-            "num_good": 2,
-            "num_obstacles": 0,
-            "max_cycles": 100,
-            "continuous_actions": True,
-        },
-    },
-    "network": {"actor_hidden": [64, 64], "critic_hidden": [64, 64]},
+    "env": {"options": {"scripted": [4, 5], "script": "random"}},
     "sharing": {"scheme": "full"},
     "train": {"seeds": 1},
 }
@@ -49,8 +43,9 @@ TASK = {
 
 def config_for(name: str, steps: int):
     from marlax.experiment import config as cfg
+    from marlax.experiment import presets
 
-    data = cfg.merge(TASK, {"algo": {"name": name, "gamma": 0.95}})
+    data = cfg.merge(presets.load(PRESETS[name]), TASK)
     config = cfg.from_dict(data)
     updates = max(1, steps // config.algo.batch_steps)
     data = cfg.merge(
@@ -137,10 +132,17 @@ def main() -> None:
     holder = held["sac"][1]
     costs = checkpoint_costs(holder["state"], args.repeats)
     buffer_bytes = sum(x.nbytes for x in jax.tree_util.tree_leaves(holder["state"].buffer))
+    sac = config_for("sac", args.steps)
     result = {
         "benchmark": "sac_throughput",
-        "task": TASK,
-        "gamma": 0.95,
+        "presets": PRESETS,
+        "task": {
+            "env": {"id": sac.env.id, "options": sac.env.options},
+            "network": {"actor_hidden": list(sac.network.actor_hidden)},
+            "sharing": TASK["sharing"],
+            "train": TASK["train"],
+        },
+        "gamma": sac.algo.gamma,
         "results": {"sac": results["sac"], "ippo": results["ppo"]},
         "sac_over_ippo_steps_per_second": common.ratio(
             results["sac"]["env_steps_per_second"], results["ppo"]["env_steps_per_second"]

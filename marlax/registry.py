@@ -89,6 +89,7 @@ LEARNERS = Registry(
         "marlax.algos.iql",
         "marlax.algos.linear_q",
         "marlax.algos.maac",
+        "marlax.algos.teams",
     ),
 )
 NETWORKS = Registry(

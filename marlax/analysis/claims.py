@@ -94,7 +94,9 @@ def check(
     if kind == "best":
         return _best(spec, lookup, titles, methods, metric)
     a, where_a = _get(lookup, spec["a"], metric, titles)
-    b, where_b = _get(lookup, spec["b"], metric, titles)
+    b, where_b = _get(lookup, spec["b"], spec.get("than_metric") or metric, titles)
+    if spec.get("than_metric"):  # the points' metrics differ: name each
+        where_a, where_b = f"{where_a} ({metric})", f"{where_b} ({spec['than_metric']})"
     if a is None or b is None:
         why = [w for s, w in ((a, where_a), (b, where_b)) if s is None]
         return Outcome(None, "; ".join(why), any(w.endswith(NOT_FINISHED) for w in why))

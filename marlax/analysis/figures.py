@@ -20,11 +20,15 @@ MAX_POINTS = 200
 
 @dataclasses.dataclass(frozen=True)
 class Curve:
-    """One method's curve: ``steps [U]`` and ``values [S, U]`` (one row per seed, NaN: no value)."""
+    """One method's curve: ``steps [U]`` and ``values [S, U]`` (one row per seed, NaN: no value);
+    ``label`` names it in the legend (default: the method), ``linestyle`` tells apart several
+    curves of one method (its colour)."""
 
     method: str
     steps: np.ndarray
     values: np.ndarray
+    label: str = ""
+    linestyle: str = "-"
 
 
 def steps_label(x: float, _pos: object = None) -> str:
@@ -88,8 +92,8 @@ def learning_curves(
         colour = palette[curve.method]
         seeds = values.shape[0]
         (line,) = ax.plot(
-            steps[keep], mean[keep], color=colour, lw=1.8,
-            label=f"{curve.method} (mean of {seeds} seed{'s' if seeds != 1 else ''})",
+            steps[keep], mean[keep], color=colour, lw=1.8, ls=curve.linestyle,
+            label=f"{curve.label or curve.method} (mean of {seeds} seed{'s' if seeds != 1 else ''})",
         )  # fmt: skip
         ax.fill_between(steps[keep], (mean - std)[keep], (mean + std)[keep], color=colour, alpha=0.18, lw=0)
         handles.append(line)

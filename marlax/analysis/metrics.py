@@ -7,7 +7,7 @@ random), ``phase`` (``train`` for the periodic evaluations during training,
 ``info`` (coverage, deliveries, captures, episode length, ...). Rows of runs
 written before periodic evaluation existed have no ``phase``: they are final.
 
-Metrics (all per seed, from the trained policy's rows, never the random ones):
+Metrics (all per seed, from the trained policy's rows except ``random_return``):
 
 * ``final_return``: the final evaluation's mean return;
 * ``max_return``: the highest mean return of any evaluation, periodic or final;
@@ -15,6 +15,8 @@ Metrics (all per seed, from the trained policy's rows, never the random ones):
   divided by the step range, i.e. the curve's average height; the curve is the
   periodic evaluations followed by the final one (the runner leaves the last
   periodic evaluation to the final one), and a run without periodic ones has none;
+* ``random_return``: the uniform random policy's final evaluation return (the
+  same episodes' keys as the trained policy's final evaluation);
 * ``world:KEY``: the final evaluation's value of the world metric ``KEY``;
   ``world`` in a table stands for every world metric the runs report.
 """
@@ -40,6 +42,7 @@ BASE_METRICS = {
     "final_return": "final return",
     "max_return": "best return during training",
     "auc": "area under the curve / step range",
+    "random_return": "uniform random policy (final evaluation)",
 }
 WORLD = "world"
 
@@ -171,8 +174,8 @@ def per_seed(run: RunData, metric: str) -> dict[int, float]:
     if metric.startswith("world:"):
         key = metric[6:]
         return {s: rows[-1].values[key] for s, rows in _by_seed(_rows(run, mode, "final"), key).items()}
-    if metric == "final_return":
-        rows = _by_seed(_rows(run, mode, "final"), "return_mean")
+    if metric in ("final_return", "random_return"):
+        rows = _by_seed(_rows(run, mode if metric == "final_return" else RANDOM, "final"), "return_mean")
         return {s: r[-1].values["return_mean"] for s, r in rows.items()}
     if metric == "max_return":
         rows = _by_seed(_rows(run, mode), "return_mean")

@@ -11,6 +11,8 @@ import numpy as np
 from marlax.envs.core import MultiAgentEnv
 from marlax.networks.policy import Policy
 
+EPISODE_KEY = 7  # the key of the episode a render shows, unless the caller gives one
+
 
 def episode_states(
     env: MultiAgentEnv, policy: Policy, params: Any, key: jax.Array, greedy: bool
@@ -39,6 +41,41 @@ def episode_states(
     return states, total
 
 
+def write_gif(env: MultiAgentEnv, states: list[Any], total: float, path: pathlib.Path) -> pathlib.Path:
+    """Write ``states`` (one episode, reset state first) as an animated GIF to ``path``, one frame
+    per state drawn by ``env.render``, titled with the step and the episode's ``total`` return."""
+    return _write(env, states, total, path, gif=True)
+
+
+def _write(
+    env: MultiAgentEnv, states: list[Any], total: float, path: pathlib.Path, gif: bool
+) -> pathlib.Path:
+    import imageio.v3 as iio
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = states if gif else states[-1:]
+    images = []
+    fig, ax = plt.subplots(figsize=(4, 4), dpi=80)
+    for t, state in enumerate(frames):
+        ax.clear()
+        env.render(state, ax)
+        ax.set_title(f"step {t if gif else len(states) - 1}, return {total:.2f}", fontsize=9)
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    if gif:
+        iio.imwrite(tmp, np.stack(images), duration=100, loop=0)
+    else:
+        iio.imwrite(tmp, images[0])
+    tmp.replace(path)
+    return path
+
+
 def render_episode(
     env: MultiAgentEnv,
     policy: Policy,
@@ -52,32 +89,8 @@ def render_episode(
 ) -> pathlib.Path:
     """Write ``episode.gif`` (every frame) or ``episode.png`` (last frame) of seed ``seed_index``'s
     ``params`` (``[S, ...]``) to ``folder``."""
-    import imageio.v3 as iio
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     seed_params = jax.tree_util.tree_map(lambda p: p[seed_index], params)
     states, total = episode_states(
-        env, policy, seed_params, key if key is not None else jax.random.PRNGKey(7), greedy
+        env, policy, seed_params, key if key is not None else jax.random.PRNGKey(EPISODE_KEY), greedy
     )
-    frames = states if gif else states[-1:]
-    images = []
-    fig, ax = plt.subplots(figsize=(4, 4), dpi=80)
-    for t, state in enumerate(frames):
-        ax.clear()
-        env.render(state, ax)
-        ax.set_title(f"step {t if gif else len(states) - 1}, return {total:.2f}", fontsize=9)
-        fig.canvas.draw()
-        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-    plt.close(fig)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / ("episode.gif" if gif else "episode.png")
-    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
-    if gif:
-        iio.imwrite(tmp, np.stack(images), duration=100, loop=0)
-    else:
-        iio.imwrite(tmp, images[0])
-    tmp.replace(path)
-    return path
+    return _write(env, states, total, folder / ("episode.gif" if gif else "episode.png"), gif=gif)

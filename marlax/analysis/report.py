@@ -15,8 +15,10 @@ task's best mean), learning curves per task, optionally a training metric per
 block of updates (``report.blocks``: a table and an error-bar figure per task,
 e.g. a per-100-episode reward), the optional sections of
 :mod:`marlax.analysis.comparisons` (metrics against swept values, SePS encoder
-means, a wall-time figure, claims checked against the runs), wall time per step, the runs with links to
-their directories and states, and the machine, budget and commit.
+means, a wall-time figure, claims checked against the runs), ``metrics.csv`` columns against env
+steps (``report.training``, :mod:`marlax.analysis.training`), episodes of trained runs as GIFs and
+trajectory figures (``report.episodes``, :mod:`marlax.analysis.episodes`), wall time per step, the
+runs with links to their directories and states, and the machine, budget and commit.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from marlax.analysis import comparisons, figures, tables
+from marlax.analysis import comparisons, episodes, figures, tables, training
 from marlax.analysis import metrics as m
 from marlax.errors import MarlaxError
 from marlax.experiment.rundir import RunDir, atomic_write
@@ -373,6 +375,8 @@ class Report:
             ("SePS encoder means", comparisons.embedding_sections),
             ("Wall time per environment step", comparisons.step_time_sections),
             ("Claims", comparisons.claim_sections),
+            ("Training metrics", training.sections),
+            ("Episodes", episodes.sections),
         ):
             part = make(self)
             if part:

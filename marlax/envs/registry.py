@@ -72,9 +72,11 @@ register(
 )
 
 # Options every world accepts (`marlax.make(id, obs_frame=..., shaping=[...])`), applied as wrappers in
-# this order: observations (frame, radius, control), then reward shaping (docs/observations.md).
+# this order: observations (frame, radius, control), reward shaping, then scripted agents, who act
+# on the observations the others see (docs/observations.md).
 register_wrappers("marlax.envs.observations")
 register_wrappers("marlax.envs.shaping")
+register_wrappers("marlax.envs.scripted")
 
 # JaxMARL's worlds (SMAX maps, MPE): registered always; building one needs the `jaxmarl` extra.
 from marlax.interop.jaxmarl import register_worlds as register_jaxmarl_worlds  # noqa: E402

@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from marlax.envs.core import MultiAgentEnv
+from marlax.envs.scripted import random_actions
 from marlax.networks.policy import Policy
 
 DEFAULT_HORIZON = 1000
@@ -20,11 +21,7 @@ DEFAULT_HORIZON = 1000
 
 def random_action(env: MultiAgentEnv, key: jax.Array, mask: jax.Array) -> jax.Array:
     """Uniform random valid actions ``[N]`` (or uniform in the box ``[N, A]``)."""
-    spec = env.spec
-    if spec.discrete:
-        return jax.random.categorical(key, jnp.where(mask, 0.0, -jnp.inf)).astype(jnp.int32)
-    space = spec.action_spaces[0]
-    return jax.random.uniform(key, mask.shape, minval=space.low, maxval=space.high)
+    return random_actions(env, key, mask)
 
 
 def episodes(
@@ -35,7 +32,8 @@ def episodes(
 
     Returns ``{"return": [B] summed over agents, "agent_return": [B, N],
     "length": [B]}`` plus the mean over each episode's steps of every scalar
-    metric the environment reports in ``info``.
+    metric the environment reports in ``info``, and the world's per-episode
+    indicators (``env.unwrapped.episode_rates``).
     """
     horizon = env.spec.episode_limit or DEFAULT_HORIZON
     space = env.spec.action_spaces[0]
@@ -75,6 +73,11 @@ def episodes(
         (_, _, _, _, ret, length), scalars = jax.lax.scan(body, init, jax.random.split(key, horizon))
         out = {"return": ret.sum(), "agent_return": ret, "length": length}
         out.update({k: v.sum() / jnp.maximum(length, 1.0) for k, v in scalars.items()})
+        # Per-episode indicators a world defines from a per-step one (``episode_rates``: name ->
+        # metric): 1 when the metric held in more than half of the episode's steps; their mean over
+        # episodes is a rate of episodes (e.g. simple_tag's clumping rate).
+        for name, metric in getattr(env.unwrapped, "episode_rates", {}).items():
+            out[name] = (out[metric] > 0.5).astype(jnp.float32)
         return out
 
     return jax.vmap(one)(jax.random.split(key, num_episodes))

@@ -561,15 +561,21 @@ def evaluation_rows(config: cfg.Config, learner: Learner, params: Any, update: i
     """The periodic evaluation after ``update`` updates: the trained policy's mode, as ``eval.csv`` rows."""
     mode = final_modes(config)[0]
     results = {mode: evaluate(config, learner, params, config.train.eval_episodes, mode)}
-    return eval_rows(config, results, "train", update)
+    return eval_rows(config, results, "train", update, learner.env)
 
 
 def eval_rows(
-    config: cfg.Config, results: dict[str, dict[str, np.ndarray]], phase: str, update: int
+    config: cfg.Config,
+    results: dict[str, dict[str, np.ndarray]],
+    phase: str,
+    update: int,
+    env: Any = None,
 ) -> list[dict[str, Any]]:
     """``eval.csv`` rows: one per mode and seed, with the phase (``train``: periodic, ``final``),
-    the update count and env steps per seed, the return's mean and std over episodes and the mean
-    of every metric the world reports."""
+    the update count and env steps per seed, the return's mean and std over episodes, the mean
+    of every metric the world reports, and the columns the learner adds from the per-agent
+    returns (``algo.eval_columns(agent_return [B, N], env)``, e.g. each team's return)."""
+    columns = getattr(config.algo, "eval_columns", None) if env is not None else None
     rows = []
     for mode, res in results.items():
         for s in range(config.train.seeds):
@@ -584,6 +590,8 @@ def eval_rows(
                 "return_std": float(res["return"][s].std()),
             }
             row.update({k: float(v[s].mean()) for k, v in res.items() if k not in ("return", "agent_return")})
+            if columns is not None:  # e.g. each team's return (algo.name=teams)
+                row.update({k: float(v.mean()) for k, v in columns(res["agent_return"][s], env).items()})
             rows.append(row)
     return rows
 
@@ -597,7 +605,7 @@ def finish(config, run, preset, learner, state, rows, evals, log, board=None) ->
     results = {
         m: evaluate(config, learner, state.params, config.train.eval_episodes, m) for m in final_modes(config)
     }
-    final_rows = eval_rows(config, results, "final", config.num_updates)
+    final_rows = eval_rows(config, results, "final", config.num_updates, learner.env)
     run.write_rows(EVAL, evals + final_rows)
     if board is not None:
         board.evaluations(final_rows)

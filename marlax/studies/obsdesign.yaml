@@ -8,15 +8,17 @@ description: >-
   and, beside them, centralised training with decentralised execution (algo.critic=centralised, the
   other reading); and the MLP against GNN, EGNN and E2GN2 under decentralised and centralised control.
   Area coverage, 5x5, 3 agents, one fixed map: PPO with 2x64 networks, rollouts of 500 steps in 10
-  environments (Appendix A.2), its return, coverage and episode length (the steps to full coverage
-  when every episode covers the map); and, in the full budget only, randomised maps with the raw map
-  observation against the egocentric crop with the learnable cell embedding. Not expressed: the
-  trajectory figure (Figure 5) and the 12x12 division-of-labour figure (a study report draws curves,
-  tables and bars, not episodes), coverage on a held-out set of maps (evaluation draws fresh random
-  maps from the training distribution, unseen with high probability but not a fixed test set), and
-  the paper's Figures 2-3 (training returns) are drawn from periodic evaluations instead; the paper's
-  "about 15 steps to full coverage" is a number in the world-metrics table (length), not a checked
-  claim, as no claim kind compares a run with a constant. Decentralised agents of simple_spread still
+  environments (Appendix A.2), its return, coverage and steps to full coverage (the episode limit
+  for an episode that does not cover the map); in the full budget only, the same on a 12x12 fixed map
+  (map_seed 0 standing in for the paper's unpublished one) and randomised 5x5 maps with the raw map
+  observation against the egocentric crop with the learnable cell embedding. Figure 5 is the
+  report's Episodes section: one greedy episode of each fixed-map run as an animation beside its
+  trajectories (paths over the covered tiles) and the tiles tinted by the agent first on each (the
+  12x12 division of labour). Not expressed: coverage on a held-out set of maps (evaluation draws
+  fresh random maps from the training distribution, unseen with high probability but not a fixed
+  test set), and the paper's Figures 2-3 (training returns) are drawn from periodic evaluations
+  instead; the paper's "about 15 steps to full coverage" is a number in the world-metrics table
+  (steps to cover), not a checked claim, as no claim kind compares a run with a constant. Decentralised agents of simple_spread still
   see the other agents' relative positions (the world is fully observable); only their velocities are
   the centralised observation's extra information. The quick
   budget trains 3 seeds for fewer steps (the graph networks only 10 updates, too few for their
@@ -29,6 +31,7 @@ tasks:
   spread: {title: "simple_spread, 3 agents (Table 1 PPO): frames and control"}
   spread-nets: {title: "simple_spread, 3 agents (Table 1 PPO): network kinds"}
   coverage: {title: "Area coverage 5x5, 3 agents, fixed map"}
+  coverage-12x12: {title: "Area coverage 12x12, 3 agents, fixed map (map_seed 0)"}
   coverage-random: {title: "Area coverage 5x5, 3 agents, randomised maps"}
 # Table 1 mapped onto marlax's PPO: train batch 2000 = num_envs x num_steps (20 environments x 100 steps,
 # 4 episodes of 25 steps each, per update and seed); mini-batch 1000 = num_minibatches 2 (a minibatch is
@@ -76,6 +79,8 @@ runs:
   # with fixed starts every evaluation episode is the same one and its length is the trained policy's
   # steps to full coverage (the paper: about 15) whenever the map is covered before max_steps (100).
   - {task: coverage, method: PPO MLP raw, preset: ppo_coverage_5x5, overrides: [train.eval_greedy=true]}
+  # The 12x12 fixed map (Figure 5b, preset ppo_coverage_12x12), full budget only: the same PPO, greedy.
+  - {task: coverage-12x12, method: PPO MLP raw, preset: ppo_coverage_12x12, overrides: [train.eval_greedy=true]}
   # Randomised maps (every reset draws walls and starts): the raw world-frame map against the egocentric
   # crop (rotated so the agent faces up) with the per-cell learnable embedding (Figure 6). Evaluation
   # samples actions here: a greedy policy can loop forever on an unfamiliar map.
@@ -89,7 +94,7 @@ runs:
 evaluation: {episodes: 50, periodic: 20}
 budgets:
   # The paper's lengths: 1M steps on simple_spread, 1,000 iterations of 5,000 steps on area coverage
-  # (the preset's), 5 seeds, every run.
+  # (the presets'), 5 seeds, every run.
   full:
     seeds: 5
     tasks:
@@ -100,7 +105,7 @@ budgets:
   # only and for 20k steps per seed (10 updates: EGNN and E2GN2 ran at 140 env steps per second for 3
   # seeds, about 50 times slower than the MLP), which measures their cost and checks they train but is far
   # too short for the network-kind claims to mean anything; area coverage on the fixed map for 60 updates
-  # (300k steps per seed); no randomised maps; 10 periodic evaluations of 20 episodes.
+  # (300k steps per seed); no 12x12 map and no randomised maps; 10 periodic evaluations of 20 episodes.
   quick:
     seeds: 3
     only: [spread-mlp-dec-abs, spread-mlp-dec-rel, spread-mlp-cen-abs, spread-mlp-cen-rel,
@@ -115,16 +120,21 @@ report:
   tables:
     - title: "Evaluation return (simple_spread: sampled actions, 50 episodes; coverage: see the runs)"
       metrics: [final_return, max_return, auc]
-    # length is the mean episode length; an area-coverage episode ends when the map is covered, so with
-    # every episode covered it is the steps to full coverage. coverage and success are means over the
-    # episode's steps (coverage: the average covered share during the episode; success: 1 / length for a
-    # covered map), not the final coverage or a success rate.
-    - title: "World metrics of the final evaluation (length: steps per episode)"
-      metrics: [world]
+    # steps_to_cover: the steps to full coverage, the episode limit (100; 300 on 12x12) for an episode
+    # that does not cover the map (docs/environments.md); length is the mean episode length. coverage and
+    # success are means over the episode's steps (coverage: the average covered share during the episode;
+    # success: 1 / length for a covered map), not the final coverage or a success rate.
+    - title: "World metrics of the final evaluation (steps to cover: episode limit if never covered)"
+      metrics: [world:steps_to_cover, world]
   curves: eval
   step_times:
     title: "Wall time per environment step (simple_spread: network kinds and control)"
     tasks: [spread-nets]
+  # Figure 5: one greedy episode of each fixed-map coverage run (the 12x12 one in the full budget only).
+  episodes:
+    - {task: coverage, method: PPO MLP raw, title: "Area coverage 5x5, fixed map (Figure 5a)", greedy: true}
+    - {task: coverage-12x12, method: PPO MLP raw, title: "Area coverage 12x12, fixed map (Figure 5b)",
+       greedy: true}
   # The paper's findings (sections 6.1-6.2), on the final evaluation return unless said.
   claims:
     - claim: "Centralised policies significantly outperform decentralised ones under both frames (6.2)"
@@ -175,3 +185,5 @@ reference:
     spread-nets-egnn-dec-rel: 139
     spread-nets-e2gn2-dec-rel: 139
     coverage-ppo-mlp-raw: 12000
+    # Not measured (full budget only): the 5x5 rate scaled by the observation size, 148 against 29.
+    coverage-12x12-ppo-mlp-raw: 4000

@@ -1,4 +1,5 @@
-"""The report options beyond tables, curves and blocks: sweeps, step times, embeddings, claims.
+"""The report options beyond tables, curves and blocks: sweeps, step times, embeddings, claims,
+training metrics and episodes.
 
 In a study file's ``report`` section::
 
@@ -18,6 +19,13 @@ In a study file's ``report`` section::
         checks:
           - {below: [crware8, NoPS], than: [crware8, SePS]}
 
+    training:                    # metrics.csv columns against env steps, one figure per task
+      - title: "Team rewards"
+        metrics: [predators_episode_return, prey_episode_return]
+        tasks: [tracking]        # default: every task
+    episodes:                    # one episode of a finished run: a GIF (and the world's trajectory)
+      - {task: coverage, method: PPO, title: "5x5 map", greedy: true, seed: 0}
+
 Checks (``metric`` defaults to ``max_return``; a point is ``[task, method]``):
 
 * ``below: A, than: B``: A's mean + std < B's mean - std (the ± 1 std ranges are apart);
@@ -25,12 +33,15 @@ Checks (``metric`` defaults to ``max_return``; a point is ``[task, method]``):
 * ``best: METHOD`` (``tasks:`` list, default every task; ``among:`` methods, default all): on
   each task run, METHOD's mean + std reaches the best mean (the tables' bold or dagger);
 * ``ratio: A, to: B, between: [LOW, HIGH]``: LOW <= A's mean / B's mean <= HIGH.
+
+``than_metric`` gives B a metric of its own (e.g. ``metric: random_return, than_metric:
+final_return`` with A = B: the trained policy against the uniform random one of the same runs).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Any
 
 from marlax.errors import MarlaxError
@@ -69,6 +80,28 @@ class Embeddings:
 
 
 @dataclasses.dataclass(frozen=True)
+class Training:
+    """A figure per task (``tasks``, default all) of ``metrics.csv`` columns against env steps:
+    one curve per method and listed column the method's run has (mean ± 1 std across seeds)."""
+
+    title: str
+    metrics: tuple[str, ...]
+    tasks: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One episode of the run of ``method`` on ``task``, played by its trained seed index
+    ``seed`` with greedy (or sampled) actions, None: the run's evaluation mode."""
+
+    task: str
+    method: str
+    title: str = ""
+    greedy: bool | None = None
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
 class Check:
     """One comparison (see the module docstring): ``kind`` and its points, tasks and bounds."""
 
@@ -80,6 +113,7 @@ class Check:
     tasks: tuple[str, ...] = ()
     among: tuple[str, ...] = ()
     between: tuple[float, float] | None = None
+    than_metric: str = ""  # B's metric when it differs from A's (below, at_least, ratio)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -179,6 +213,66 @@ def embeddings(data: Any) -> Embeddings | None:
     )
 
 
+def _entries(data: Any, key: str, shape: str) -> list[Any]:
+    if data is None:
+        return []
+    if not isinstance(data, list):
+        raise MarlaxError(f"report.{key} must be a list of {shape}, got {data!r}")
+    return data
+
+
+def _task(task: Any, where: str, tasks: Mapping[str, Any]) -> str:
+    if task not in tasks:
+        raise MarlaxError(
+            f"{where} names task {task!r}, which is not a task of the study ({', '.join(tasks)})"
+        )
+    return str(task)
+
+
+def training(data: Any, tasks: Mapping[str, Any]) -> tuple[Training, ...]:
+    """Parse ``report.training``."""
+    out = []
+    for i, body in enumerate(_entries(data, "training", "{title, metrics, tasks}")):
+        where = f"report.training[{i}]"
+        body = _mapping(body, ("title", "metrics", "tasks"), where)
+        metrics = _names(body.get("metrics"), f"{where}.metrics")
+        if not metrics:
+            raise MarlaxError(f"{where} needs metrics: a non-empty list of metrics.csv column names")
+        chosen = tuple(_task(t, f"{where}.tasks", tasks) for t in _names(body.get("tasks"), f"{where}.tasks"))
+        out.append(Training(str(body.get("title", "Training metrics")), metrics, chosen))
+    return tuple(out)
+
+
+def episodes(
+    data: Any, tasks: Mapping[str, Any], pairs: Collection[tuple[str, str]] = ()
+) -> tuple[Episode, ...]:
+    """Parse ``report.episodes``; with ``pairs`` (the study's ``(task, method)`` runs) each entry
+    must name one of them."""
+    out = []
+    for i, body in enumerate(_entries(data, "episodes", "{task, method, title, greedy, seed}")):
+        where = f"report.episodes[{i}]"
+        body = _mapping(body, ("task", "method", "title", "greedy", "seed"), where)
+        task = _task(body.get("task"), where, tasks)
+        method = body.get("method")
+        if not isinstance(method, str) or not method:
+            raise MarlaxError(f"{where} needs method: the name of a method run on task {task!r}")
+        if pairs and (task, method) not in pairs:
+            run = sorted(m for t, m in pairs if t == task)
+            raise MarlaxError(
+                f"{where}: no run of method {method!r} on task {task!r}; it has {', '.join(run)}"
+            )
+        greedy = body.get("greedy")
+        if greedy is not None and not isinstance(greedy, bool):
+            raise MarlaxError(f"{where}.greedy must be true or false, got {greedy!r}")
+        seed = body.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise MarlaxError(
+                f"{where}.seed must be a seed index >= 0 (0: the run's first seed), got {seed!r}"
+            )
+        out.append(Episode(task, method, str(body.get("title") or ""), greedy, seed))
+    return tuple(out)
+
+
 def _point(value: Any, where: str, tasks: Mapping[str, Any]) -> tuple[str, str]:
     if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, str) for v in value)):
         raise MarlaxError(f"{where} must be [task, method], got {value!r}")
@@ -188,7 +282,7 @@ def _point(value: Any, where: str, tasks: Mapping[str, Any]) -> tuple[str, str]:
 
 
 def _check(body: Any, where: str, tasks: Mapping[str, Any]) -> Check:
-    keys = ("below", "at_least", "best", "ratio", "than", "to", "metric", "tasks", "among", "between")
+    keys = (*CHECKS, "than", "to", "metric", "than_metric", "tasks", "among", "between")
     body = _mapping(body, keys, where)
     kinds = [k for k in CHECKS if k in body]
     if len(kinds) != 1:
@@ -220,6 +314,7 @@ def _check(body: Any, where: str, tasks: Mapping[str, Any]) -> Check:
         _point(body[kind], f"{where}.{kind}", tasks),
         _point(body[other], f"{where}.{other}", tasks),
         between=between,
+        than_metric=_check_metric(body["than_metric"], where) if "than_metric" in body else "",
     )
 
 

@@ -22,7 +22,8 @@ A study is data, a YAML file whose first line is a ``# description`` comment::
       tables: [{title: Evaluation return, metrics: [final_return, max_return, auc]}]
       curves: eval
       blocks: {updates: 100, metric: episode_return, unit: updates}   # optional
-      # optional: sweeps, step_times, embeddings, claims (see marlax.studies.report_spec)
+      # optional: sweeps, step_times, embeddings, claims, training, episodes
+      # (see marlax.studies.report_spec)
     reference: {machine: ..., compile_seconds: 12, steps_per_second: {LABEL: 60000}}
 
 A grid entry expands to one run per combination; its method name is the entry's
@@ -126,8 +127,10 @@ class Blocks:
 class Report:
     """What the report holds: tables, learning curves of ``curves`` (eval or train return),
     optionally a training metric per block of updates (``blocks``), metrics against swept values
-    (``sweeps``), a wall-time figure (``step_times``), SePS encoder means (``embeddings``) and
-    claims checked against the runs (``claims``; see :mod:`marlax.studies.report_spec`)."""
+    (``sweeps``), a wall-time figure (``step_times``), SePS encoder means (``embeddings``),
+    claims checked against the runs (``claims``), training metrics against env steps
+    (``training``) and episodes of trained runs (``episodes``; see
+    :mod:`marlax.studies.report_spec`)."""
 
     tables: tuple[Table, ...] = (
         Table("Evaluation return", ("final_return", "max_return", "auc")),
@@ -139,6 +142,8 @@ class Report:
     step_times: report_spec.StepTimes | None = None
     embeddings: report_spec.Embeddings | None = None
     claims: tuple[report_spec.Claim, ...] = ()
+    training: tuple[report_spec.Training, ...] = ()
+    episodes: tuple[report_spec.Episode, ...] = ()
 
     def record(self) -> dict[str, Any]:
         """The JSON form a study directory's ``study.json`` keeps."""
@@ -150,6 +155,8 @@ class Report:
             "step_times": report_spec.record(self.step_times),
             "embeddings": report_spec.record(self.embeddings),
             "claims": report_spec.record(self.claims),
+            "training": report_spec.record(self.training),
+            "episodes": report_spec.record(self.episodes),
         }
 
 
@@ -314,10 +321,12 @@ def _budgets(data: Any, tasks: Mapping[str, Task], labels: tuple[str, ...] = ())
     return out
 
 
-def _report(data: Any, tasks: Mapping[str, Task] | None = None) -> Report:
+def _report(
+    data: Any, tasks: Mapping[str, Task] | None = None, pairs: tuple[tuple[str, str], ...] = ()
+) -> Report:
     if data is None:
         return Report()
-    extra = ("sweeps", "step_times", "embeddings", "claims")
+    extra = ("sweeps", "step_times", "embeddings", "claims", "training", "episodes")
     data = _check_keys(data, ("tables", "curves", "blocks", *extra), "report")
     curves = data.get("curves", "eval")
     if curves not in CURVES:
@@ -344,6 +353,8 @@ def _report(data: Any, tasks: Mapping[str, Task] | None = None) -> Report:
         report_spec.step_times(data.get("step_times"), tasks),
         report_spec.embeddings(data.get("embeddings")),
         report_spec.claims(data.get("claims"), tasks),
+        report_spec.training(data.get("training"), tasks),
+        report_spec.episodes(data.get("episodes"), tasks, pairs),
     )
 
 
@@ -406,7 +417,7 @@ def from_dict(data: Mapping[str, Any], name: str, description: str = "") -> Stud
         runs=runs,
         evaluation=_evaluation(data.get("evaluation"), "evaluation") or Evaluation(),
         budgets=_budgets(data.get("budgets"), tasks, tuple(r.label for r in runs)),
-        report=_report(data.get("report"), tasks),
+        report=_report(data.get("report"), tasks, tuple((r.task, r.method) for r in runs)),
         quick_minutes=None if minutes is None else float(minutes),
         reference=_reference(data.get("reference")),
     )

@@ -369,3 +369,111 @@ def test_render():
     env().render(jitted()[0](jax.random.PRNGKey(0))[1], ax)
     assert ax.get_title().startswith("step 0")
     plt.close(fig)
+
+
+class Corridor(cov.AreaCoverage):
+    """A 1x5 corridor, one agent at its left end facing up (into the edge), every episode."""
+
+    def __init__(self, max_steps):
+        super().__init__(height=1, width=5, num_agents=1, wall_density=0.0, max_steps=max_steps)
+
+    def reset(self, key):
+        state = self.init_state(np.zeros((1, 5), bool), np.array([[0, 0]]), np.array([0]))
+        return self.observe(state), state
+
+
+class ScriptedPolicy:
+    """Plays the script ``params["actor"] [T]`` in order (the carry counts steps), its last action
+    once it runs out; the script is data, so one compiled evaluation plays any script."""
+
+    needs_entities = False
+
+    def initial_carry(self):
+        return jnp.zeros((), jnp.int32)
+
+    def act(self, script, key, obs, mask, carry, first, greedy=False, entities=None):
+        action = script[jnp.minimum(carry, script.shape[0] - 1)]
+        return jnp.full((obs.shape[0],), action), carry + 1
+
+
+def test_steps_to_cover_is_what_evaluation_reports():
+    from marlax.experiment.evaluate import episodes
+
+    limit = 8
+    world, policy = Corridor(limit), ScriptedPolicy()
+    evaluate = jax.jit(
+        lambda script: episodes(world, policy, {"actor": script}, jax.random.PRNGKey(0), 2, "greedy")
+    )
+    # Hand count: bump into the edge (1), turn right (2), four moves along the corridor (3-6): the
+    # fourth move covers the last tile at step 6.
+    out = evaluate(
+        jnp.array([cov.FORWARD, cov.TURN_RIGHT, cov.FORWARD, cov.FORWARD, cov.FORWARD, cov.FORWARD])
+    )
+    np.testing.assert_array_equal(out["steps_to_cover"], [6.0, 6.0])
+    np.testing.assert_array_equal(out["length"], [6.0, 6.0])
+    assert float(out["success"][0]) == pytest.approx(1 / 6)  # a mean over steps: 1 on the last of 6
+    # Standing still never covers the corridor: the episode limit.
+    out = evaluate(jnp.full((6,), cov.STOP))
+    np.testing.assert_array_equal(out["steps_to_cover"], [limit, limit])
+    assert float(out["success"][0]) == 0.0
+
+
+def test_steps_to_cover_is_zero_once_the_map_was_covered():
+    walls = np.ones((H, W), bool)
+    walls[0, :3] = False  # three free tiles, all under the three agents
+    _, _, _, terminated, _, info = step(build(walls, [[0, 0], [0, 1], [0, 2]], [0, 0, 0]), [cov.STOP] * 3)
+    assert bool(terminated) and float(info["steps_to_cover"]) == 0.0
+
+
+def scripted_episode(walls, pos, heading, actions):
+    """The states of a scripted episode, the built start first."""
+    states = [build(walls, pos, heading)]
+    for act in actions:
+        states.append(step(states[-1], act)[1])
+    return states
+
+
+def test_trajectory_drawing_shades_covered_tiles_and_draws_each_path():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgb
+
+    from marlax.envs.grid import coverage_render as draw
+
+    walls = EMPTY.copy()
+    walls[1, 0] = walls[2, 4] = True
+    F, L = cov.FORWARD, cov.TURN_LEFT
+    # Agent 0 goes right along row 0, agent 1 left along row 4, agent 2 down then right.
+    states = scripted_episode(walls, [[0, 0], [4, 4], [2, 2]], [1, 3, 2], [[F, F, F], [F, F, L], [F, F, F]])
+    fig, (ax, by_agent) = plt.subplots(1, 2)
+    env().render_trajectory(states, ax)
+    env().render_trajectory(states, by_agent, by_agent=True)
+    fig.canvas.draw()
+    for axes in (ax, by_agent):
+        paths = [line for line in axes.get_lines() if line.get_gid() == draw.PATH_GID]
+        assert len(paths) == N and sum(line.get_gid() == draw.START_GID for line in axes.get_lines()) == N
+        cells = [np.round(np.stack([p.get_ydata(), p.get_xdata()], -1)).astype(int) for p in paths]
+        assert cells[0].tolist() == [[0, 0], [0, 1], [0, 2], [0, 3]]
+        assert cells[2].tolist() == [[2, 2], [3, 2], [3, 2], [3, 3]]
+        patches = collections.Counter(p.get_gid() for p in axes.patches)
+        # 3 start tiles + 3 + 3 + 2 tiles entered; the two walls.
+        assert patches[draw.COVERED_GID] == 11 and patches[draw.WALL_GID] == 2
+    shade = [p.get_facecolor()[:3] for p in ax.patches if p.get_gid() == draw.COVERED_GID]
+    assert {tuple(np.round(c, 3)) for c in shade} == {draw.COVERED_SHADE}
+    # Division of labour: each covered tile tinted by the agent first on it (4, 4 and 3 tiles).
+    tints = collections.Counter(
+        tuple(np.round(p.get_facecolor()[:3], 3)) for p in by_agent.patches if p.get_gid() == draw.COVERED_GID
+    )
+    expected = {
+        tuple(np.round(0.5 * np.array(to_rgb(draw.agent_colour(i))) + 0.5, 3)): n
+        for i, n in enumerate((4, 4, 3))
+    }
+    assert tints == expected
+    assert [t.get_text() for t in by_agent.get_legend().get_texts()][:N] == [
+        "agent 0: first on 4 tiles",
+        "agent 1: first on 4 tiles",
+        "agent 2: first on 3 tiles",
+    ]
+    plt.close(fig)

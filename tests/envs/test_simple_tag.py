@@ -278,3 +278,22 @@ def test_individual_capture_reward_and_tracking_metrics_on_a_built_state():
     pos2 = pos.at[2].set([0.0, -0.7])
     _, info = jax.jit(own._reward)(ParticleState(step=jnp.asarray(0), pos=pos2, vel=jnp.zeros((5, 2))))
     assert float(info["clumped"]) == 0.0 and float(info["prey_covered"]) == 1.0
+
+
+def test_clumping_rate_counts_episodes_clumped_for_most_of_their_steps():
+    """Predators that never move stay where they spawned: each episode's clumped share is fixed by
+    the spawn, and the episode counts as clumped when that share exceeds one half."""
+    from marlax.experiment.evaluate import episodes
+    from marlax.networks.policy import PolicyConfig, mlp_policy
+    from marlax.sharing.assignment import Assignment
+
+    env = marlax.make("simple_tag-v4", num_adversaries=3, num_good=2, num_obstacles=0, max_cycles=6)
+    spec = env.spec
+    sizes = PolicyConfig(spec.obs_dim, spec.action_dim, spec.obs_dim, False)
+    policy = mlp_policy(sizes, Assignment((0,) * 5))
+    params = policy.init(jax.random.PRNGKey(0))
+    out = jax.jit(lambda k: episodes(env, policy, params, k, 64, "random"))(jax.random.PRNGKey(1))
+    rate = np.asarray(out["clumping_rate"])
+    assert set(np.unique(rate)) <= {0.0, 1.0}
+    np.testing.assert_array_equal(rate, (np.asarray(out["clumped"]) > 0.5).astype(np.float32))
+    assert 0 < rate.sum() < 64  # some episodes are clumped and some are not

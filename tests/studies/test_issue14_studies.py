@@ -50,6 +50,7 @@ def test_obsdesign_runs_the_papers_grid_with_table1_ppo(plans):
         "spread-mlp-ctde-rel",
         *SPREAD_NETS,
         "coverage-ppo-mlp-raw",
+        "coverage-12x12-ppo-mlp-raw",
         "coverage-random-ppo-mlp-raw",
         "coverage-random-ppo-egocentric-embedding",
     }

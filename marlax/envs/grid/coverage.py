@@ -111,7 +111,11 @@ class AreaCoverage(MultiAgentEnv):
     ``global_state`` ``[2 H W + 6 N]``: walls, covered (row-major), then per agent
     row / H, col / W and heading one-hot. ``info``: ``coverage`` (covered share of
     free tiles), ``agent_collisions`` and ``wall_collisions`` (failed moves this
-    step, int32) and ``success`` (all covered). All agents are of one type.
+    step, int32), ``success`` (all covered) and ``steps_to_cover`` (float32, a
+    per-step term whose mean over an episode is its steps to full coverage, the
+    episode limit if never covered: :func:`steps_to_cover_term`). All agents are
+    of one type. :meth:`render_trajectory` draws a whole episode (paths, covered
+    tiles, which agent covered each tile first).
     """
 
     def __init__(
@@ -281,6 +285,7 @@ class AreaCoverage(MultiAgentEnv):
             "agent_collisions": jnp.sum(hits_agent).astype(jnp.int32),
             "wall_collisions": jnp.sum(hits_wall).astype(jnp.int32),
             "success": terminated,
+            "steps_to_cover": steps_to_cover_term(new.step, done_before),
         }
         return self.observe(new), new, reward, terminated, truncated, info
 
@@ -324,6 +329,15 @@ class AreaCoverage(MultiAgentEnv):
         n = self.spec.num_agents
         return Entities.build(state.pos, [0] * n, feat=jax.nn.one_hot(state.heading, 4))
 
+    def render_trajectory(self, states, ax, by_agent: bool = False) -> None:
+        """Draw one episode (``states``: its per-step states, reset first) on ``ax``: walls, the
+        tiles covered during it shaded (``by_agent``: tinted by the agent that covered each first),
+        each agent's path through cell centres in its colour and its start marked
+        (:func:`marlax.envs.grid.coverage_render.draw_trajectory`)."""
+        from marlax.envs.grid.coverage_render import draw_trajectory
+
+        draw_trajectory(states, ax, by_agent=by_agent)
+
     def render(self, state: CoverageState, ax) -> None:
         from matplotlib.patches import Rectangle
 
@@ -345,6 +359,21 @@ class AreaCoverage(MultiAgentEnv):
         ax.tick_params(which="both", bottom=False, left=False, labelbottom=False, labelleft=False)
         share = covered[~walls].mean() if (~walls).any() else 1.0
         ax.set_title(f"step {int(state.step)}  coverage {share:.0%}")
+
+
+def steps_to_cover_term(step: jax.Array, done_before: jax.Array) -> jax.Array:
+    """``[]`` float32 per-step term of ``info["steps_to_cover"]``: ``2 t - 1`` after step ``t``
+    (``step`` counts the steps taken, this one included), 0 once the map was covered before it.
+
+    Evaluation reports an info scalar as its mean over the episode's ``T`` steps
+    (:func:`marlax.experiment.evaluate.episodes`), and ``sum_{t=1..T} (2 t - 1) / T = T``: the
+    mean is the episode's length. Covering the last free tile ends the episode, so that length is
+    the steps to full coverage, and the episode limit (``max_steps``, or a shorter time limit) when
+    the map was never covered (read it beside ``success``). A map covered at reset gives 0. The
+    paper reports steps to full coverage without saying what an uncovered map counts; the limit
+    keeps every episode's number finite, so seeds average.
+    """
+    return jnp.where(done_before, 0, 2 * step - 1).astype(jnp.float32)
 
 
 def _resolve(pos: jax.Array, target: jax.Array) -> jax.Array:

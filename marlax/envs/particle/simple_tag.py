@@ -99,10 +99,16 @@ class SimpleTag(ParticleWorld):
     good agent is uncovered (no adversary in contact), else 0 (always 0 with
     one good agent). Averaged over an episode (as evaluation does), the last
     three are the share of time prey are covered, the mean spread and the
-    share of time the team is clumped, the tracking paper's metrics.
+    share of time the team is clumped, the tracking paper's metrics; evaluation
+    also reports ``clumping_rate`` (:attr:`episode_rates`): the share of
+    episodes clumped in more than half of their steps (the paper counts
+    clumped episodes without saying when an episode is one: our threshold).
     ``agent_types``: 0 adversary, 1 good. ``entities`` kinds: 0 adversary,
     1 good agent, 2 obstacle.
     """
+
+    # Per-episode indicators evaluation derives from per-step info metrics (see the docstring).
+    episode_rates = {"clumping_rate": "clumped"}
 
     def __init__(
         self,

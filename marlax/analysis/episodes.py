@@ -1,0 +1,110 @@
+"""The report option ``episodes``: one episode of a trained run, as an animated GIF and, for worlds
+that draw whole episodes, a trajectory figure beside it.
+
+Each entry (``{task, method, title, greedy, seed}``, :class:`marlax.studies.report_spec.Episode`)
+loads the run's latest checkpoint with :func:`marlax.policy.load`, plays one episode of its
+trained seed index ``seed`` (greedy or sampled actions; default: the mode the run evaluated
+with) from the fixed key :data:`marlax.analysis.render.EPISODE_KEY`, and writes
+``figures/episode-LABEL.gif`` with :func:`marlax.analysis.render.write_gif`. A world whose
+unwrapped environment has ``render_trajectory(states, ax, by_agent=False)`` (area coverage)
+also gets ``figures/trajectory-LABEL.png``: the episode's paths and covered tiles, and beside
+them the tiles tinted by the agent first on each (the paper's division of labour). Runs that
+are not finished are listed, not rendered.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from marlax.analysis import figures
+from marlax.analysis import metrics as m
+from marlax.errors import MarlaxError
+
+
+def _file_stem(spec: dict[str, Any]) -> str:
+    from marlax.studies.grid import slug
+
+    mode = {True: "greedy", False: "sample", None: "run-mode"}[spec.get("greedy")]
+    return slug(f"{spec['task']}-{spec['method']}-seed{int(spec.get('seed', 0))}-{mode}")
+
+
+def trajectory_figure(env: Any, states: list[Any], path: Any, title: str) -> bool:
+    """Write the world's trajectory drawing of ``states`` to ``path`` (PNG): the paths, and a
+    second panel by agent when ``render_trajectory`` takes ``by_agent``. False when the world
+    draws no trajectories."""
+    draw = getattr(env.unwrapped, "render_trajectory", None)
+    if draw is None:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    two = "by_agent" in inspect.signature(draw).parameters
+    fig, axes = plt.subplots(1, 2 if two else 1, figsize=(10 if two else 5, 6.0), dpi=110, squeeze=False)
+    draw(states, axes[0, 0])
+    if two:
+        draw(states, axes[0, 1], by_agent=True)
+    fig.suptitle(title, fontsize=10)
+    figures.save_figure(fig, path)
+    return True
+
+
+def _render(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> list[str]:
+    import jax
+
+    from marlax import policy
+    from marlax.analysis import render
+
+    loaded = policy.load(run.path)
+    seeds = jax.tree_util.tree_leaves(loaded.params)[0].shape[0]
+    seed = int(spec.get("seed", 0))
+    if seed >= seeds:
+        return [f"- {title}: not rendered: seed index {seed} is out of range; the run has {seeds} seeds."]
+    greedy = spec.get("greedy")
+    if greedy is None:
+        greedy = m.trained_mode(run) == "greedy"
+    states, total = render.episode_states(
+        loaded.env, loaded.policy, loaded.seed(seed), jax.random.PRNGKey(render.EPISODE_KEY), bool(greedy)
+    )
+    stem = _file_stem(spec)
+    folder = report.directory.figures
+    render.write_gif(loaded.env, states, total, folder / f"episode-{stem}.gif")
+    images = [f"![{title}: episode](figures/episode-{stem}.gif)"]
+    actions = "greedy" if greedy else "sampled"
+    facts = (
+        f"{len(states) - 1} steps, return {total:.2f} (sum over agents), {actions} actions, seed index "
+        f"{seed}, checkpoint of update {loaded.update}"
+    )
+    if trajectory_figure(loaded.env, states, folder / f"trajectory-{stem}.png", f"{title} ({facts})"):
+        images.append(f"![{title}: trajectories](figures/trajectory-{stem}.png)")
+        facts += (
+            "; right of the animation: each agent's path (circle: start, cross: last cell) over the tiles "
+            "covered during the episode, and the tiles tinted by the agent first on each"
+        )
+    return [f"### {title}", " ".join(images), f"One episode: {facts}."]
+
+
+def sections(report: Any) -> list[str]:
+    """Markdown blocks of every ``report.episodes`` entry (figures into the report's ``figures/``)."""
+    specs = (report.record.get("report") or {}).get("episodes") or []
+    by_pair = {(j["task"], j["method"]): j["label"] for j in report.jobs}
+    out = []
+    for spec in specs:
+        task, method = spec["task"], spec["method"]
+        title = spec.get("title") or f"{method} on {report.tasks.get(task, task)}"
+        label = by_pair.get((task, method))
+        if label is None:
+            out.append(f"- {title}: not rendered: {method} on {task} is not run in this budget.")
+            continue
+        run = report.runs[label]
+        if not run.finished:
+            state = next(j for j in report.jobs if j["label"] == label)
+            out.append(f"- {title}: not rendered: the run is {report.state(state)}.")
+            continue
+        try:
+            out += _render(report, spec, run, title)
+        except (MarlaxError, OSError) as err:  # the report goes on without this episode
+            out.append(f"- {title}: not rendered: {err}")
+    return out
