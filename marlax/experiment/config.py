@@ -60,6 +60,11 @@ class TrainConfig:
     eval_every: int = doc(
         0, "evaluate every N updates during training too, at chunk ends (0: only the final evaluation)"
     )
+    eval_options: dict[str, Any] = doc(
+        {},
+        "world options evaluation changes from env.options (e.g. {heldout_maps: true}: coverage on "
+        "maps training never saw); the policy must fit the world they make",
+    )
     tensorboard: bool = doc(
         False,
         "also log metrics and evaluations to TensorBoard in the run's tensorboard/ ([tensorboard] extra)",

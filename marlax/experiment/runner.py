@@ -29,6 +29,7 @@ import numpy as np
 from marlax import algos, backend
 from marlax.algos.base import Learner, Placement, checkpointed, env_axes, resumed
 from marlax.envs.core import make
+from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
 from marlax.experiment import presets
 from marlax.experiment.checkpoint import Checkpoints
@@ -545,8 +546,35 @@ def policy_evaluator(env: Any, policy: Any, num_episodes: int, mode: str) -> Cal
 def evaluate(
     config: cfg.Config, learner: Learner, params: Any, num_episodes: int, mode: str
 ) -> dict[str, np.ndarray]:
-    """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``)."""
-    return evaluate_policy(config, learner.env, learner.policy, params, num_episodes, mode)
+    """Per-seed evaluation ``{name: [S, B]}`` of batched ``params`` (``[S, ...]``), in the training
+    world or, with ``train.eval_options``, the world those options make of it."""
+    return evaluate_policy(
+        config, evaluation_world(config, learner.env), learner.policy, params, num_episodes, mode
+    )
+
+
+_EVAL_WORLDS: dict[tuple[int, str], Any] = {}
+
+
+def evaluation_world(config: cfg.Config, env: Any) -> Any:
+    """``env``, or with ``train.eval_options`` the world of ``env.options`` updated by them (built
+    once per training world and options), which must have ``env``'s agents, observation and action
+    sizes (the policy acts in it unchanged)."""
+    options = config.train.eval_options
+    if not options:
+        return env
+    key = (id(env), repr(sorted(options.items())))
+    if key not in _EVAL_WORLDS:
+        world = make(config.env.id, **{**config.env.options, **options})
+        mine, theirs = env.spec, world.spec
+        for what in ("num_agents", "obs_dim", "action_dim"):
+            if getattr(mine, what) != getattr(theirs, what):
+                raise MarlaxError(
+                    f"train.eval_options change the world's {what} ({getattr(mine, what)} -> "
+                    f"{getattr(theirs, what)}); the trained policy cannot act in it"
+                )
+        _EVAL_WORLDS[key] = (env, world)  # env kept alive so its id is not reused
+    return _EVAL_WORLDS[key][1]
 
 
 def evaluate_policy(

@@ -8,12 +8,14 @@ algo:
   teams:
     - name: predators
       type: 0
-      algo: {name: sac, gamma: 0.95, num_envs: 32, num_steps: 1, batch_size: 256, buffer_size: 100000,
+      algo: {name: sac, gamma: 0.95, num_envs: 8, num_steps: 1, batch_size: 128, buffer_size: 100000,
+             actor_lr: 1.0e-3, critic_lr: 1.0e-3, alpha_lr: 1.0e-3,
              learning_starts: 2000,
              checkpoint_buffer: false}
     - name: prey
       type: 1
-      algo: {name: sac, gamma: 0.95, num_envs: 32, num_steps: 1, batch_size: 256, buffer_size: 100000,
+      algo: {name: sac, gamma: 0.95, num_envs: 8, num_steps: 1, batch_size: 128, buffer_size: 100000,
+             actor_lr: 1.0e-3, critic_lr: 1.0e-3, alpha_lr: 1.0e-3,
              learning_starts: 2000,
              checkpoint_buffer: false}
 sharing:

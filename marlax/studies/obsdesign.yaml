@@ -14,9 +14,9 @@ description: >-
   observation against the egocentric crop with the learnable cell embedding. Figure 5 is the
   report's Episodes section: one greedy episode of each fixed-map run as an animation beside its
   trajectories (paths over the covered tiles) and the tiles tinted by the agent first on each (the
-  12x12 division of labour). Not expressed: coverage on a held-out set of maps (evaluation draws
-  fresh random maps from the training distribution, unseen with high probability but not a fixed
-  test set), and the paper's Figures 2-3 (training returns) are drawn from periodic evaluations
+  12x12 division of labour). The randomised maps train on a pool of 100 maps and evaluate on 100
+  others held out (env.options.map_pool, train.eval_options: heldout_maps), coverage on unseen maps.
+  Not expressed: the paper's Figures 2-3 (training returns) are drawn from periodic evaluations
   instead; the paper's "about 15 steps to full coverage" is a number in the world-metrics table
   (steps to cover), not a checked claim, as no claim kind compares a run with a constant. Decentralised agents of simple_spread still
   see the other agents' relative positions (the world is fully observable); only their velocities are
@@ -81,14 +81,17 @@ runs:
   - {task: coverage, method: PPO MLP raw, preset: ppo_coverage_5x5, overrides: [train.eval_greedy=true]}
   # The 12x12 fixed map (Figure 5b, preset ppo_coverage_12x12), full budget only: the same PPO, greedy.
   - {task: coverage-12x12, method: PPO MLP raw, preset: ppo_coverage_12x12, overrides: [train.eval_greedy=true]}
-  # Randomised maps (every reset draws walls and starts): the raw world-frame map against the egocentric
-  # crop (rotated so the agent faces up) with the per-cell learnable embedding (Figure 6). Evaluation
-  # samples actions here: a greedy policy can loop forever on an unfamiliar map.
+  # Randomised maps (every reset draws one of a pool of 100 maps and the starts): the raw world-frame map
+  # against the egocentric crop (rotated so the agent faces up) with the per-cell learnable embedding
+  # (Figure 6); every evaluation plays the 100 maps after the pool, never trained on (the paper's
+  # "unseen maps"; its pool size is not given, 100 is our choice). Evaluation samples actions here: a
+  # greedy policy can loop forever on an unfamiliar map.
   - {task: coverage-random, method: PPO MLP raw, preset: ppo_coverage_5x5,
-     overrides: [env.options.random_map=true, train.eval_greedy=false]}
-  - {task: coverage-random, method: PPO egocentric embedding, preset: ppo_coverage_5x5,
-     overrides: [env.options.random_map=true, env.options.obs_frame=egocentric, network.kind=tile-mlp,
+     overrides: [env.options.random_map=true, env.options.map_pool=100, "train.eval_options={heldout_maps: true}",
                  train.eval_greedy=false]}
+  - {task: coverage-random, method: PPO egocentric embedding, preset: ppo_coverage_5x5,
+     overrides: [env.options.random_map=true, env.options.map_pool=100, "train.eval_options={heldout_maps: true}",
+                 env.options.obs_frame=egocentric, network.kind=tile-mlp, train.eval_greedy=false]}
 # simple_spread evaluates with sampled actions (the policy as it trains, closest to the paper's training
 # returns); the coverage runs choose their own mode above (no greedy key here, so theirs stands).
 evaluation: {episodes: 50, periodic: 20}

@@ -59,9 +59,9 @@ budgets:
   full:
     seeds: 5
     overrides: [train.total_steps=1000000]
-  # Fits a 2-core CPU in 40 minutes: 3 seeds; SAC 60k environment steps per seed (1,875 gradient steps
-  # per team: early learning, not convergence); PPO 160k (100 updates of 1,600 steps); the competitive
-  # task with SAC only; 5 periodic evaluations of 10 episodes.
+  # Fits a 2-core CPU in 40 minutes: 3 seeds; SAC 60k environment steps per seed (7,500 gradient steps
+  # per team); PPO 160k (100 updates of 1,600 steps); the competitive task with SAC only; 5 periodic
+  # evaluations of 10 episodes.
   quick:
     seeds: 3
     only: [coop, coop-ppo, shaping, radius, comp-sac-shared, comp-sac-independent]
@@ -111,22 +111,22 @@ report:
     - claim: "Without Eq. 5 the predators clump on one prey; Eq. 5 reduces clumping (section 5.3)"
       checks:
         - {below: [shaping, SAC shared Eq4+Eq5], than: [shaping, SAC shared Eq4], metric: "world:clumping_rate"}
-# Measured with short runs (3 seeds, 9,600 SAC and 48,000 PPO steps per seed, 10 evaluation episodes) of
-# sac_tracking, sac_tracking_teams and ppo_tracking with scripted prey on this project's 2-core Xeon while
-# other jobs kept its load at 8: 1,986, 2,266 and 17,821 env steps per second of all seeds (training only;
-# rounded down below for the evaluations), compilation 85, 90 and 45 s. The other SAC runs are taken as
-# coop-sac-shared (shaping and the radius wrapper add little per step). Quick estimate: about 30 minutes.
+# Measured with short runs (3 seeds, 60,000 SAC and 48,000 PPO steps per seed, 10 evaluation episodes) of
+# sac_tracking and ppo_tracking with scripted prey on this project's 2-core Xeon under load 4-8: 4,078 and
+# 17,821 env steps per second of all seeds (training only; rounded down below for the evaluations),
+# compilation 16 s from a warm cache (about 75 s cold). The teams run two SAC learners per update (half
+# the rate); the other SAC runs are taken as coop-sac-shared. Quick estimate: about 25 minutes.
 reference:
-  machine: a 2-core Intel Xeon under load 8 (two XLA devices)
+  machine: a 2-core Intel Xeon under load 4-8 (two XLA devices)
   compile_seconds: 75
   steps_per_second:
-    coop-sac-shared: 1800
-    coop-sac-independent: 1800
+    coop-sac-shared: 3600
+    coop-sac-independent: 3600
     coop-ppo-ppo-shared: 15000
     coop-ppo-ppo-independent: 15000
-    shaping-sac-shared-eq4: 1800
-    shaping-sac-shared-eq4pluseq5: 1800
-    radius-sac-shared-r-0.5: 1800
-    radius-sac-shared-r-0.3: 1800
-    comp-sac-shared: 2000
-    comp-sac-independent: 2000
+    shaping-sac-shared-eq4: 3600
+    shaping-sac-shared-eq4pluseq5: 3600
+    radius-sac-shared-r-0.5: 3600
+    radius-sac-shared-r-0.3: 3600
+    comp-sac-shared: 1800
+    comp-sac-independent: 1800

@@ -10,6 +10,7 @@ import pytest
 
 import marlax
 import marlax.policy
+from marlax.algos import build as build_learner
 from marlax.algos.teams import TeamPolicy
 from marlax.cli import main
 from marlax.envs.scripted import flee_actions
@@ -69,9 +70,8 @@ def test_bad_scripted_options_are_one_line_errors(options, message):
 
 
 def test_three_teams_train_resume_evaluate_and_load(tmp_path):
-    # An off-policy team (SAC predators), an on-policy one (an A2C prey) and a scripted one (a fleeing
-    # prey) in one program.
-    sac = {"name": "sac", "num_envs": 4, "batch_size": 16, "learning_starts": 16, "buffer_size": 256}
+    # Two learning teams (PPO predators, an A2C prey) and a scripted one (a fleeing prey) in one program.
+    ppo = {"name": "ppo", "num_envs": 2, "num_steps": 2, "update_epochs": 1, "num_minibatches": 1}
     a2c = {"name": "a2c", "num_envs": 4, "num_steps": 5, "lr": 1e-3}
     config = cfg.from_dict(
         {
@@ -79,7 +79,7 @@ def test_three_teams_train_resume_evaluate_and_load(tmp_path):
             "algo": {
                 "name": "teams",
                 "teams": [
-                    {"name": "predators", "type": 0, "algo": sac},
+                    {"name": "predators", "type": 0, "algo": ppo},
                     {"name": "prey", "agents": [2], "algo": a2c},
                     {"name": "fleeing", "agents": [3], "script": "flee"},
                 ],
@@ -99,7 +99,7 @@ def test_three_teams_train_resume_evaluate_and_load(tmp_path):
     # Each learning team collects its own steps per update; env_steps counts them all.
     assert int(last["predators_env_steps"]) == 4 * 10 and int(last["prey_env_steps"]) == 20 * 10
     assert int(last["env_steps"]) == 24 * 10
-    assert float(last["predators_critic_loss"]) > 0 and float(last["prey_grad_norm"]) > 0
+    assert float(last["predators_grad_norm"]) > 0 and float(last["prey_grad_norm"]) > 0
     assert not any(k.startswith("fleeing_") for k in last)
 
     # Evaluation plays the whole world; each team's return is a column, summing to the return.
@@ -120,6 +120,34 @@ def test_three_teams_train_resume_evaluate_and_load(tmp_path):
     own = prey.policy.greedy(actor[1], obs[2:3, : prey.obs_dim], None)
     np.testing.assert_allclose(action[2:3], np.clip(own, -1, 1), atol=1e-6)
     np.testing.assert_allclose(action[3], flee_actions(loaded.env, entities)[3], atol=1e-6)
+
+
+def test_each_team_learner_decides_what_its_checkpoints_hold():
+    """An off-policy team without its buffer in checkpoints (its own hook) beside an on-policy one."""
+    sac = {"name": "sac", "num_envs": 2, "batch_size": 4, "learning_starts": 4, "buffer_size": 8}
+    config = cfg.from_dict(
+        {
+            "env": {"id": "simple_tag-v4", "options": {**TAG, "force_actions": True}},
+            "algo": {
+                "name": "teams",
+                "teams": [
+                    {"name": "predators", "type": 0, "algo": {**sac, "checkpoint_buffer": False}},
+                    {"name": "prey", "type": 1, "algo": {"name": "a2c", "num_envs": 2, "num_steps": 2}},
+                ],
+            },
+            "network": {"actor_hidden": [4], "critic_hidden": [4]},
+            "train": {"total_steps": 96},
+        }
+    )
+    learner = build_learner(config, marlax.make(config.env.id, **config.env.options))
+    state = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
+    saved = learner.checkpointed(state)
+    assert saved.teams[0].buffer is None and state.teams[0].buffer is not None
+    assert saved.teams[1] is state.teams[1]
+    again = learner.resumed(saved, state)
+    assert again.teams[0].buffer is state.teams[0].buffer
+    assert learner.metric_names[:2] == ("env_steps", "episode_return")
+    assert {"predators_critic_loss", "prey_policy_loss"} <= set(learner.metric_names)
 
 
 @pytest.mark.parametrize(

@@ -249,6 +249,41 @@ def test_fixed_and_random_maps():
     assert not np.array_equal(c.walls, d.walls)
 
 
+def test_map_pools_hold_out_maps_training_never_sees():
+    keys = jax.random.split(jax.random.PRNGKey(0), 400)
+
+    def maps(**options):
+        env = cov.AreaCoverage(random_map=True, map_seed=5, **options)
+        walls = np.asarray(jax.jit(jax.vmap(lambda k: env.reset(k)[1].walls))(keys))
+        return {w.tobytes() for w in walls}
+
+    pool, heldout = maps(map_pool=4), maps(map_pool=4, heldout_maps=True)
+    assert len(pool) == 4 and len(heldout) == 4 and not pool & heldout
+    assert len(maps()) > 100  # without a pool, every reset draws a fresh map
+    with pytest.raises(MarlaxError, match="set random_map=true"):
+        cov.AreaCoverage(map_pool=4)
+    with pytest.raises(MarlaxError, match="needs map_pool"):
+        cov.AreaCoverage(random_map=True, heldout_maps=True)
+
+
+def test_evaluation_can_play_a_world_of_its_own(tmp_path):
+    """``train.eval_options`` evaluate in the world they make: here the held-out maps."""
+    from marlax.experiment import config as cfg
+    from marlax.experiment import runner
+
+    options = {"random_map": True, "map_pool": 3, "max_steps": 5}
+    config = cfg.from_dict(
+        {"env": {"id": "coverage-v0", "options": options}, "train": {"eval_options": {"heldout_maps": True}}}
+    )
+    train_world = marlax.make("coverage-v0", **options)
+    world = runner.evaluation_world(config, train_world)
+    assert world.heldout_maps and not train_world.heldout_maps
+    assert runner.evaluation_world(config, train_world) is world  # built once
+    bad = cfg.apply(config, {"train": {"eval_options": {"num_agents": 2}}})
+    with pytest.raises(MarlaxError, match="num_agents"):
+        runner.evaluation_world(bad, train_world)
+
+
 def _reachable(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     """Breadth-first search over free tiles from ``start``."""
     seen = np.zeros_like(walls)

@@ -6,6 +6,7 @@ from marlax.algos.actor_critic import ActorCritic
 from marlax.experiment import runner
 from marlax.experiment.rundir import METRICS, RunDir
 from tests.experiment.tiny import TINY
+from tests.xla_flags import with_devices
 
 
 def train(tmp_path, name, overrides=(), **kwargs):
@@ -79,41 +80,47 @@ from marlax.experiment.rundir import RunDir
 from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
-config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-compiled = runner.compile_learner(config)
-assert compiled.slots == int(sys.argv[3])
-# Each device trains its own seeds: nothing crosses devices inside the chunk. (The compilation cache
-# lets the training below reuse this compilation.)
-jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "-xla")
+# The compilation cache lets each training below reuse the compilation checked before it.
+jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-spec = compiled.state_spec(runner.seed_keys(config, slots=compiled.slots))
-hlo = compiled.chunk.lower(spec, np.int32(2)).compile().as_text()
-assert "all-reduce" not in hlo and "all-gather" not in hlo and "collective-permute" not in hlo
-runner.train(config, RunDir(sys.argv[1]), preset, progress=False, log=lambda _: None)
+for seeds in (2, 4):  # one seed per device (not vmapped), then two per device (vmapped)
+    config, preset = runner.resolve(None, TINY, seeds=seeds)
+    compiled = runner.compile_learner(config)
+    assert compiled.slots == seeds
+    # Each device trains its own seeds: nothing crosses devices inside the chunk.
+    spec = compiled.state_spec(runner.seed_keys(config, slots=compiled.slots))
+    hlo = compiled.chunk.lower(spec, np.int32(2)).compile().as_text()
+    assert "all-reduce" not in hlo and "all-gather" not in hlo and "collective-permute" not in hlo
+    runner.train(config, RunDir(f"{sys.argv[1]}/{seeds}"), preset, progress=False, log=lambda _: None)
 """
 
 
-@pytest.mark.parametrize("seeds, slots", [(2, 2), (4, 4)])
-def test_seeds_sharded_over_host_devices_match_one_device(tmp_path, seeds, slots):
-    """Seeds sharded over 2 host devices (one or two each) give the 1-device metrics."""
+def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
+    """Seeds sharded over 2 host devices (one or two each) give the 1-device metrics (seed ``s``
+    trains alike whatever the number of seeds beside it)."""
     import os
     import pathlib
     import subprocess
     import sys
 
     root = pathlib.Path(__file__).parents[2]
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "PYTHONPATH": str(root)}
-    args = [sys.executable, "-c", SHARDED, str(tmp_path / "two"), str(seeds), str(slots)]
-    subprocess.run(args, check=True, env=env, cwd=root, timeout=300)
-    config, preset = runner.resolve(None, TINY, seeds=seeds)
+    env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
+    subprocess.run(
+        [sys.executable, "-c", SHARDED, str(tmp_path / "two")], check=True, env=env, cwd=root, timeout=400
+    )
+    config, preset = runner.resolve(None, TINY, seeds=4)
     one = RunDir(tmp_path / "one")
     runner.train(config, one, preset, progress=False, log=lambda _: None)
     rows_one = one.read_rows(METRICS)
-    rows_two = RunDir(tmp_path / "two").read_rows(METRICS)
-    assert len(rows_one) == len(rows_two) == seeds * config.num_updates
-    for a, b in zip(rows_one, rows_two, strict=True):
-        assert a.keys() == b.keys()
-        np.testing.assert_allclose([float(a[k]) for k in a], [float(b[k]) for k in b], rtol=1e-4, atol=1e-6)
+    for seeds in (2, 4):
+        rows_two = RunDir(tmp_path / "two" / str(seeds)).read_rows(METRICS)
+        assert len(rows_two) == seeds * config.num_updates
+        mine = [r for r in rows_one if int(r["seed"]) < seeds]
+        for a, b in zip(mine, rows_two, strict=True):
+            assert a.keys() == b.keys()
+            np.testing.assert_allclose(
+                [float(a[k]) for k in a], [float(b[k]) for k in b], rtol=1e-4, atol=1e-6
+            )
 
 
 DATA_PARALLEL = """
@@ -123,21 +130,22 @@ from marlax.experiment.rundir import RunDir
 from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
-config, preset = runner.resolve(None, TINY, seeds=int(sys.argv[2]))
-compiled = runner.compile_learner(config)
-assert compiled.learner.data_shards == 2 and compiled.slots == config.train.seeds
 # Each train() below compiles the same programs; the compilation cache lets the later ones reuse them.
 jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 quiet = dict(progress=False, log=lambda _: None)
-runner.train(config, RunDir(sys.argv[1] + "/full"), preset, **quiet)
-runner.train(config, RunDir(sys.argv[1] + "/part"), preset, stop_after_chunks=1, **quiet)
-runner.train(config, RunDir(sys.argv[1] + "/part"), preset, **quiet)
+for seeds in (1, 3):
+    config, preset = runner.resolve(None, TINY, seeds=seeds)
+    compiled = runner.compile_learner(config)
+    assert compiled.learner.data_shards == 2 and compiled.slots == config.train.seeds
+    out = f"{sys.argv[1]}/{seeds}"
+    runner.train(config, RunDir(out + "/full"), preset, **quiet)
+    runner.train(config, RunDir(out + "/part"), preset, stop_after_chunks=1, **quiet)
+    runner.train(config, RunDir(out + "/part"), preset, **quiet)
 """
 
 
-@pytest.mark.parametrize("seeds", [1, 3])
-def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(tmp_path, seeds):
+def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(tmp_path):
     """One seed, or 3 on 2 devices, split their environments over the devices (no padding slots)."""
     import os
     import pathlib
@@ -145,17 +153,19 @@ def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(t
     import sys
 
     root = pathlib.Path(__file__).parents[2]
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "PYTHONPATH": str(root)}
-    args = [sys.executable, "-c", DATA_PARALLEL, str(tmp_path), str(seeds)]
-    subprocess.run(args, check=True, env=env, cwd=root, timeout=300)
-    full = (tmp_path / "full" / METRICS).read_text()
-    assert full == (tmp_path / "part" / METRICS).read_text()
-    rows = RunDir(tmp_path / "full").read_rows(METRICS)
-    assert all(np.isfinite(float(r["policy_loss"])) for r in rows)
-    assert len(rows) == seeds * 6 and {int(r["seed"]) for r in rows} == set(range(seeds))
-    losses = {int(r["seed"]): r["policy_loss"] for r in rows if int(r["update"]) == 6}
-    assert len(set(losses.values())) == seeds  # every seed its own run
-    assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
+    env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
+    args = [sys.executable, "-c", DATA_PARALLEL, str(tmp_path)]
+    subprocess.run(args, check=True, env=env, cwd=root, timeout=400)
+    for seeds in (1, 3):
+        out = tmp_path / str(seeds)
+        full = (out / "full" / METRICS).read_text()
+        assert full == (out / "part" / METRICS).read_text()
+        rows = RunDir(out / "full").read_rows(METRICS)
+        assert all(np.isfinite(float(r["policy_loss"])) for r in rows)
+        assert len(rows) == seeds * 6 and {int(r["seed"]) for r in rows} == set(range(seeds))
+        losses = {int(r["seed"]): r["policy_loss"] for r in rows if int(r["update"]) == 6}
+        assert len(set(losses.values())) == seeds  # every seed its own run
+        assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
 
 
 RECURRENT_INIT = """
@@ -178,7 +188,7 @@ def test_three_recurrent_seeds_initialise_on_one_device():
     import sys
 
     root = pathlib.Path(__file__).parents[2]
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1", "PYTHONPATH": str(root)}
+    env = {**os.environ, "XLA_FLAGS": with_devices(1), "PYTHONPATH": str(root)}
     subprocess.run([sys.executable, "-c", RECURRENT_INIT], check=True, env=env, cwd=root, timeout=120)
 
 

@@ -102,7 +102,12 @@ class AreaCoverage(MultiAgentEnv):
 
     Maps: with ``random_map`` false the walls and start poses are drawn once,
     on the host, from ``map_seed`` (``random_start`` redraws the starts each
-    episode); with ``random_map`` true every reset draws both in JAX.
+    episode); with ``random_map`` true every reset draws both in JAX: a fresh map,
+    or with ``map_pool = K`` one of K maps fixed by ``map_seed`` (map ``i`` from
+    ``fold_in(PRNGKey(map_seed), i)``), and with ``heldout_maps`` one of the K
+    maps after those (``K <= i < 2K``), never in the training pool: train on
+    the pool and evaluate with ``train.eval_options: {heldout_maps: true}``
+    for coverage on unseen maps. Starts are drawn at every reset either way.
     ``round(wall_density * H * W)`` tiles become walls, then every tile cut off
     from the largest free region becomes a wall too, so every free tile is
     reachable (:mod:`marlax.envs.grid.coverage_maps`). :meth:`init_state`
@@ -127,6 +132,8 @@ class AreaCoverage(MultiAgentEnv):
         random_map: bool = False,
         random_start: bool = False,
         map_seed: int = 0,
+        map_pool: int = 0,
+        heldout_maps: bool = False,
         observation: str = "cone",
         view_depth: int = 1,
         view_width: int = 3,
@@ -165,6 +172,19 @@ class AreaCoverage(MultiAgentEnv):
             raise MarlaxError(f"coverage: max_steps must be at least 1, got {max_steps}")
         if map_seed < 0:
             raise MarlaxError(f"coverage: map_seed must be at least 0, got {map_seed}")
+        if map_pool < 0:
+            raise MarlaxError(
+                f"coverage: map_pool must be at least 0 (0: a fresh map every reset), got {map_pool}"
+            )
+        if (map_pool or heldout_maps) and not random_map:
+            raise MarlaxError(
+                "coverage: map_pool and heldout_maps choose among random maps; set random_map=true"
+            )
+        if heldout_maps and not map_pool:
+            raise MarlaxError(
+                "coverage: heldout_maps needs map_pool (the maps held out are those outside it)"
+            )
+        self.map_seed, self.map_pool, self.heldout_maps = int(map_seed), int(map_pool), bool(heldout_maps)
         self.height, self.width, self.n = int(height), int(width), int(num_agents)
         self.num_walls = num_walls
         self.random_map, self.random_start = bool(random_map), bool(random_start)
@@ -200,6 +220,11 @@ class AreaCoverage(MultiAgentEnv):
         )
 
     def _walls(self, key: jax.Array) -> jax.Array:
+        if self.map_pool:
+            # Map i of the pool is drawn from fold_in(PRNGKey(map_seed), i): the training pool is
+            # i < map_pool, the held-out maps map_pool <= i < 2 map_pool (never seen in training).
+            index = jax.random.randint(key, (), 0, self.map_pool) + self.map_pool * self.heldout_maps
+            key = jax.random.fold_in(jax.random.PRNGKey(self.map_seed), index)
         return coverage_maps.random_walls(key, (self.height, self.width), self.num_walls, self.n)
 
     def reset(self, key: jax.Array) -> tuple[jax.Array, CoverageState]:
