@@ -1,6 +1,6 @@
 """The fewest pre-training environment steps with which SePS recovers every preset's colours.
 
-For each SePS preset (``ia2c_bps*``, ``crware_*``), the pre-training stage runs with
+For each SePS preset (``ia2c_bps*``, ``crware_*``, ``lbf_levels_*``), the pre-training stage runs with
 ``seps.data=random`` (the default) and K chosen automatically, for ``--seeds`` seeds
 in one vmapped program, on a doubling ladder of ``seps.pretrain_steps`` from
 ``--start``; the first rung where every seed's grouping has adjusted Rand index 1.0
@@ -24,7 +24,7 @@ import common  # noqa: E402
 def presets() -> list[str]:
     from marlax.experiment.presets import available
 
-    return sorted(p for p in available() if p.startswith(("ia2c_bps", "crware_")))
+    return sorted(p for p in available() if p.startswith(("ia2c_bps", "crware_", "lbf_levels_")))
 
 
 def main() -> None:

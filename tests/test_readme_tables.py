@@ -139,3 +139,11 @@ def test_throughput_sentences_are_ratios_of_the_rates():
     sac["results"]["sac"]["env_steps_per_second"] = sac["results"]["ippo"]["env_steps_per_second"] / 4
     text = tables.sac_section(sac)[-2]
     assert text.startswith("SAC collects 0.25x IPPO's env steps per second")
+
+
+def test_seps_pretraining_table_is_generated_from_committed_results():
+    table = load("seps_table")
+    expected = table.with_table(table.PAGE.read_text(), table.render(table.merged(BENCHMARKS / "results")))
+    assert table.PAGE.read_text() == expected, (
+        "docs/seps.md is out of date: run python benchmarks/seps_table.py --write"
+    )

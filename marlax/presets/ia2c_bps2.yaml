@@ -6,6 +6,11 @@ env:
   options: {groups: [10, 10, 10], max_cycles: 50, reward_scale: 0.5, velocity_first: true}
 sharing:
   scheme: full
+# Pre-training data: the smallest step count at which SePS's clustering (random data, K chosen) recovered
+# the colours (5 of 5 seeds at 4,000, the sweep's lowest rung; benchmarks/seps_pretrain_steps.py,
+# docs/seps.md).
+seps:
+  pretrain_steps: 4000
 train:
   total_steps: null
   total_updates: 125000

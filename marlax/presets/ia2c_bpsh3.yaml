@@ -6,6 +6,11 @@ env:
   options: {groups: [6, 6, 6, 6, 6], max_cycles: 50, reward_scale: 0.5, velocity_first: true}
 sharing:
   scheme: full
+# Pre-training data: the smallest step count at which SePS's clustering (random data, K chosen) recovered
+# the colours (3 of 3 seeds at 64,000, 2 of 3 at 16,000 and 32,000, none at 4,000-8,000;
+# benchmarks/seps_pretrain_steps.py, docs/seps.md).
+seps:
+  pretrain_steps: 64000
 train:
   total_steps: null
   total_updates: 125000

@@ -1,4 +1,4 @@
-"""Independent double DQN: learns a small grid task, respects action masks, resumes exactly."""
+"""Independent double DQN: learns a small grid task and resumes it exactly, respects action masks."""
 
 from __future__ import annotations
 
@@ -73,17 +73,15 @@ def test_iql_learns_a_small_foraging_grid(tmp_path):
     loaded = marlax.policy.load(run.path)
     assert isinstance(loaded.policy, QPolicy)
 
-
-def test_iql_resumes_exactly(tmp_path):
-    config = config_of([*GRID, *TINY], seeds=2)
-    full = RunDir(tmp_path / "full")
-    runner.train(config, full, **QUIET)
+    # Interrupted after its first chunk and resumed, the same run is the same run (one compilation:
+    # the programs above come from the cache).
     part = RunDir(tmp_path / "part")
     assert not runner.train(config, part, stop_after_chunks=1, **QUIET)["finished"]
     runner.train(config, part, **QUIET)
-    assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
-    rows = full.read_rows(METRICS)
-    assert float(rows[0]["q_loss"]) == 0.0 < float(rows[-1]["q_loss"])  # waits for 16 transitions
+    assert (run.path / METRICS).read_text() == (part.path / METRICS).read_text()
+    rows = run.read_rows(METRICS)
+    starts = config.algo.learning_starts // config.algo.batch_steps  # updates before the first step
+    assert float(rows[starts - 1]["q_loss"]) == 0.0 < float(rows[-1]["q_loss"])
 
 
 def test_epsilon_greedy_respects_action_masks():
