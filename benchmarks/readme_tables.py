@@ -718,11 +718,16 @@ def main(argv: list[str] | None = None) -> int:
         print(section, end="")
         return 0
     path = pathlib.Path(args.readme)
+    return check_or_write(path, with_section(path.read_text(), section), args.check, "readme_tables.py")
+
+
+def check_or_write(path: pathlib.Path, updated: str, check: bool, script: str) -> int:
+    """With ``check``: 1 (and a line naming ``script``) if ``path`` differs from ``updated``, else 0;
+    otherwise write ``updated`` to ``path`` atomically when it differs."""
     text = path.read_text()
-    updated = with_section(text, section)
-    if args.check:
+    if check:
         if updated != text:
-            print(f"{path} is out of date: run python benchmarks/readme_tables.py --write", file=sys.stderr)
+            print(f"{path} is out of date: run python benchmarks/{script} --write", file=sys.stderr)
             return 1
         return 0
     if updated != text:

@@ -85,18 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.check or args.write):
         print(table, end="")
         return 0
-    text = PAGE.read_text()
-    updated = with_table(text, table)
-    if args.check:
-        if updated != text:
-            print(f"{PAGE} is out of date: run python benchmarks/seps_table.py --write", file=sys.stderr)
-            return 1
-        return 0
-    if updated != text:
-        tmp = PAGE.with_name(f".{PAGE.name}.tmp")
-        tmp.write_text(updated)
-        tmp.replace(PAGE)
-    return 0
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    from readme_tables import check_or_write
+
+    return check_or_write(PAGE, with_table(PAGE.read_text(), table), args.check, "seps_table.py")
 
 
 if __name__ == "__main__":

@@ -74,10 +74,11 @@ def episodes(
         out = {"return": ret.sum(), "agent_return": ret, "length": length}
         out.update({k: v.sum() / jnp.maximum(length, 1.0) for k, v in scalars.items()})
         # Per-episode indicators a world defines from a per-step one (``episode_rates``: name ->
-        # metric): 1 when the metric held in more than half of the episode's steps; their mean over
-        # episodes is a rate of episodes (e.g. simple_tag's clumping rate).
-        for name, metric in getattr(env.unwrapped, "episode_rates", {}).items():
-            out[name] = (out[metric] > 0.5).astype(jnp.float32)
+        # (metric, rule)): 1 when the metric held in more than half of the episode's steps
+        # (``majority``) or in any of them (``any``); their mean over episodes is a rate of episodes
+        # (simple_tag's clumping rate, SMAX's win rate).
+        for name, (metric, rule) in getattr(env.unwrapped, "episode_rates", {}).items():
+            out[name] = (out[metric] > (0.5 if rule == "majority" else 0.0)).astype(jnp.float32)
         return out
 
     return jax.vmap(one)(jax.random.split(key, num_episodes))

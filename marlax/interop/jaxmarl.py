@@ -407,7 +407,11 @@ class SMAXWorld(JaxMARLWorld):
     ``global_state`` SMAX's world state ``[12 U]`` for ``U`` units of both sides.
     Actions ``[N]`` int32: 0 north, 1 east, 2 south, 3 west, 4 stop, ``5 + j`` attack enemy
     ``j``; ``continuous_actions`` uses SMAX's 4-value continuous action in ``[0, 1]`` instead.
+    Evaluation reports ``win_rate``, the share of episodes with a won step (``battle_won``).
     """
+
+    # Per-episode indicators evaluation derives from per-step info (marlax.experiment.evaluate).
+    episode_rates = {"win_rate": ("battle_won", "any")}
 
     def __init__(
         self,

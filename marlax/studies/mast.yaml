@@ -5,12 +5,14 @@ description: >-
   replaced by MLPs, no longer equivariant; MAST-N: neither property; MAST-G: invariance by a graph
   convolution), all with PPO and full parameter sharing, on the heterogeneous worlds marlax has: BPS-h
   (1) (15 agents in 3 colours, each colour seeing a permuted observation), C-RWARE with 9 agents in 3
-  colours and LBF 8x8 with 4 agents of persistent levels 1, 1, 2, 2. The paper's SMAC and GRF
-  scenarios are not marlax worlds (SMAX once marlax can run JaxMARL's worlds), so the numbers are not
-  the paper's and the comparison is of its claims: MAST converges more reliably than every ablation,
-  MAST-N is the worst, MAST-G improves on MAST-I. Win rates do not exist here: the table reports the
-  evaluation return (mean ± std across seeds). Not expressed: BMRL's backward curriculum (the paper's
-  other contribution) and MAT. The quick budget trains 3 seeds for far fewer updates (see budgets).
+  colours and LBF 8x8 with 4 agents of persistent levels 1, 1, 2, 2; and, in the full budget, the
+  paper's SMAC as JaxMARL's SMAX (3m, and the heterogeneous 2s3z; the jaxmarl extra), whose win rate
+  (win_rate) is among the world metrics. GRF is not a marlax world and SMAX is not SMAC, so the numbers
+  are not the paper's and the comparison is of its claims: MAST converges more reliably than every
+  ablation, MAST-N is the worst, MAST-G improves on MAST-I. The tables report the evaluation return
+  (mean ± std across seeds). Not expressed: BMRL's backward curriculum (the paper's other
+  contribution) and MAT. The quick budget trains 3 seeds for far fewer updates and leaves SMAX out
+  (see budgets).
 # The paper averages with Gaussian smoothing over an unstated number of seeds; 5 is our choice.
 seeds: 5
 quick_minutes: 40
@@ -18,6 +20,8 @@ tasks:
   bpsh1: {title: "BPS-h (1): 15 agents, 3 colours"}
   crware9: {title: "C-RWARE: small, 9 agents, 3 colours"}
   lbf: {title: "LBF 8x8, 4 agents of levels 1, 1, 2, 2, 3 food"}
+  smax3m: {title: "SMAX 3m (JaxMARL): 3 marines a side"}
+  smax2s3z: {title: "SMAX 2s3z (JaxMARL): 2 stalkers and 3 zealots a side"}
 # The presets are the SePS study's A2C tasks (8 environments x 5 steps, Adam 3e-4, 2x64 ReLU networks). The
 # paper trains MAST with PPO "with the same hyperparameters as the original algorithm", MAPPO's, so every run
 # here switches the learner to PPO with MAPPO's SMAC settings (lr 5e-4, 5 epochs, one minibatch, clip 0.2,
@@ -43,6 +47,14 @@ runs:
   - {task: crware9, preset: crware_small_9ag_3col, overrides: *ppo, grid: *mast, names: *names}
   - {task: lbf, preset: lbf_levels_8x8_4ag, overrides: *ppo, grid: *mappo, names: *names}
   - {task: lbf, preset: lbf_levels_8x8_4ag, overrides: *ppo, grid: *mast, names: *names}
+  # SMAX (the paper's SMAC, as JaxMARL's SMAX; needs the jaxmarl extra): the MAPPO preset's PPO (32 worlds x
+  # 32 steps, Adam 3e-3, value normalisation) for every kind; win_rate is among the world metrics. Full
+  # budget only.
+  - {task: smax3m, preset: mappo_smax_3m, grid: *mappo, names: *names}
+  - {task: smax3m, preset: mappo_smax_3m, overrides: [algo.critic=independent], grid: *mast, names: *names}
+  - {task: smax2s3z, preset: mappo_smax_3m, overrides: [env.id=jaxmarl/SMAX-2s3z], grid: *mappo, names: *names}
+  - {task: smax2s3z, preset: mappo_smax_3m, overrides: [env.id=jaxmarl/SMAX-2s3z, algo.critic=independent],
+     grid: *mast, names: *names}
 # Sampled actions, as the SePS study evaluates these worlds; 20 episodes per evaluation and seed.
 evaluation: {episodes: 20, greedy: false, periodic: 20}
 budgets:
@@ -51,12 +63,17 @@ budgets:
   full:
     seeds: 5
     overrides: [train.total_updates=25000]
+    # SMAX: 2,000 updates of 1,024 steps (about 2M steps per seed, the scale of the paper's SMAC curves).
+    tasks:
+      smax3m: [train.total_updates=2000]
+      smax2s3z: [train.total_updates=2000]
   # Fits a 2-core CPU in 40 minutes (about 36 on the reference machine below): 3 seeds, 80 updates (16,000
   # steps per seed) on each task, 5 periodic evaluations of 10 episodes. MAST's attention costs 300-750 env
   # steps per second for 3 seeds here (MAPPO's MLP over 2,000), so the quick budget shows early learning
   # and the cost per step, not convergence: its claims are not evidence either way.
   quick:
     seeds: 3
+    only: [bpsh1, crware9, lbf]
     overrides: [train.total_updates=80]
     evaluation: {episodes: 10, periodic: 5}
 report:

@@ -47,6 +47,7 @@ def test_mappo_wins_smax_3m_far_more_often_than_a_random_policy():
     res = runner.evaluate_policy(config, learner.env, learner.policy, both, 64, "sample")
     wins = np.asarray(res["battle_won"] * res["length"])  # [2, 64]: 1 where the episode was won
     assert set(np.round(wins, 4).ravel()) <= {0.0, 1.0}
+    np.testing.assert_array_equal(np.asarray(res["win_rate"]), np.round(wins))  # the world's episode rate
     trained_rate, random_rate = wins.mean(axis=1)
     assert trained_rate >= 0.25 and random_rate <= 0.05, (trained_rate, random_rate)
     # The untrained policy is the uniform one over the available actions.

@@ -39,7 +39,8 @@ def test_every_run_resolves_and_builds_its_network(plans):
             policy, env = marlax.policy.from_config(config)
             graph = config.network.kind in ("gnn", "egnn", "e2gn2")
             assert policy.needs_entities == graph, planned.job.label
-            assert env.spec.num_agents == {"bps_h-v0": 15, "crware-v0": 9, "lbf-v0": 4}.get(config.env.id, 3)
+            agents = {"bps_h-v0": 15, "crware-v0": 9, "lbf-v0": 4, "jaxmarl/SMAX-2s3z": 5}
+            assert env.spec.num_agents == agents.get(config.env.id, 3)
 
 
 def test_obsdesign_runs_the_papers_grid_with_table1_ppo(plans):
@@ -96,8 +97,17 @@ def test_obsdesign_runs_the_papers_grid_with_table1_ppo(plans):
 def test_mast_runs_mappo_and_every_ablation_with_ppo(plans):
     full, quick = plans["mast", "full"], plans["mast", "quick"]
     expected = {f"{t}-{k}" for t in MAST_TASKS for k in ["mappo-mlp", *MAST_KINDS]}
-    assert set(full) == expected and set(quick) == expected
+    smax = {f"{t}-{k}" for t in ("smax3m", "smax2s3z") for k in ["mappo-mlp", *MAST_KINDS]}
+    assert set(full) == expected | smax and set(quick) == expected
+    for label in smax:  # SMAX, full budget only: the MAPPO preset's PPO, 2,000 updates
+        config = full[label].config
+        assert config.env.id == ("jaxmarl/SMAX-3m" if "3m" in label else "jaxmarl/SMAX-2s3z")
+        assert config.num_updates == 2000 and config.algo.num_envs == 32
+        mappo = label.endswith("mappo-mlp")
+        assert config.algo.critic == ("centralised" if mappo else "independent")
     for label, planned in full.items():
+        if label in smax:
+            continue
         config, small = planned.config, quick[label].config
         assert config.algo.name == "ppo" and config.algo.agent_loss == "mean"
         assert (config.algo.num_envs, config.algo.num_steps, config.algo.update_epochs) == (8, 25, 5)

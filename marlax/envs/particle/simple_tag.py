@@ -108,7 +108,7 @@ class SimpleTag(ParticleWorld):
     """
 
     # Per-episode indicators evaluation derives from per-step info metrics (see the docstring).
-    episode_rates = {"clumping_rate": "clumped"}
+    episode_rates = {"clumping_rate": ("clumped", "majority")}
 
     def __init__(
         self,
