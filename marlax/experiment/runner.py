@@ -373,6 +373,10 @@ def train(
     ``stop_after_chunks`` ends the loop early, as an interruption would (tests).
     """
     if not run.is_run():
+        if config.sharing.scheme != "seps":  # (seps's groups come from a stage that needs the run)
+            # Errors that only building the learner finds (a team partition, a network refusing the
+            # sharing) leave no run directory behind: building is Python only, nothing compiles.
+            algos.build(config, make(config.env.id, **config.env.options))
         run.create({"preset": preset, **cfg.to_dict(config)})
     compiled = compile_learner(config, groups=sharing_stage(config, run, log))
     checkpoints = Checkpoints(run.checkpoints)

@@ -171,6 +171,7 @@ def test_teams_must_cover_every_agent_once(tmp_path, capsys):
     overlap = "algo.teams=[{type: 0, algo: {name: ppo}}, {agents: [3, 4, 5], script: random}]"
     assert main(["train", "sac_tracking_teams", "--run-dir", str(tmp_path / "a"), "--set", overlap]) == 2
     assert "agent 3 is in two teams" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()  # the error leaves no run behind to resume
     missing = "algo.teams=[{type: 0, algo: {name: ppo}}, {agents: [4], script: random}]"
     assert main(["train", "sac_tracking_teams", "--run-dir", str(tmp_path / "b"), "--set", missing]) == 2
     assert "agent 5 is in no team" in capsys.readouterr().err
