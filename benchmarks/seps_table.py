@@ -43,11 +43,11 @@ def merged(folder: pathlib.Path = RESULTS) -> dict[str, dict[str, Any]]:
 
 def render(table: dict[str, dict[str, Any]]) -> str:
     """The markdown table: per preset, each rung's recovering seeds and ARI per seed, and the fewest
-    steps at which every seed recovered the ground truth."""
+    steps at which at least 4 in 5 of the rung's seeds recovered the ground truth (ARI 1.0)."""
     lines = [
         NOTE,
         "",
-        "| preset | agents | groups | steps: seeds recovering (ARI per seed) | fewest steps, all seeds |",
+        "| preset | agents | groups | steps: seeds recovering (ARI per seed) | fewest steps, 4 in 5 seeds |",
         "| --- | --- | --- | --- | --- |",
     ]
     for preset in sorted(table):
@@ -58,7 +58,7 @@ def render(table: dict[str, dict[str, Any]]) -> str:
             aris = rung["ari_per_seed"]
             good = sum(a >= 1.0 - 1e-9 for a in aris)
             cells.append(f"{steps:,}: {good}/{len(aris)} ({', '.join(f'{a:.2f}' for a in aris)})")
-            if fewest is None and good == len(aris):
+            if fewest is None and good >= 0.8 * len(aris):
                 fewest = steps
         shown = f"{fewest:,}" if fewest is not None else "not reached"
         lines.append(

@@ -5,9 +5,10 @@ env:
   id: crware-v0
   options: {layout: small, num_agents: 9, num_colours: 3, variant: seps2020}
 # Pre-training data: the smallest step count at which SePS's clustering (random data, K chosen) recovered
-# the colours (3 of 3 seeds at 16,000, none at 8,000; benchmarks/seps_pretrain_steps.py, docs/seps.md).
+# the colours on at least 4 of 5 seeds (3 of 5 at 16,000, none of 3 at 8,000; benchmarks/seps_pretrain_steps.py,
+# docs/seps.md).
 seps:
-  pretrain_steps: 16000
+  pretrain_steps: 32000
 train:
   total_steps: null
   total_updates: 125000
