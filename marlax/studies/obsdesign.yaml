@@ -174,7 +174,8 @@ report:
 # 7,350, and the training-only one, 11,500 and 19,100). Compilation took 42 s (MLP), 71 s (EGNN) and 17 s
 # (coverage). Not measured, taken from a like run: the other simple_spread MLP runs from
 # spread-mlp-dec-abs, E2GN2 from EGNN, GNN at half EGNN's cost per step (benchmarks/results/networks.json:
-# 44 against 95 µs per agent-step at N = 3). Quick estimate from these: about 33 minutes.
+# 44 against 95 µs per agent-step at N = 3). Quick estimate from these: about 33 minutes. The whole quick
+# budget then ran in 17 min 44 s on the same machine (compile cache warm; two other studies beside it).
 reference:
   machine: a 2-core Intel Xeon under load 2-5 (one XLA device)
   compile_seconds: 45

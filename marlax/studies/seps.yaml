@@ -164,7 +164,9 @@ report:
 # of all seeds, from the start of the run to its end less compilation, so SePS's pre-training and the
 # evaluations are included. Not measured, taken from a like run: bpsh1-* from bps1-*, crware9-seps-k-*
 # from crware9-seps, bpsh10-*-fupsplusid from bpsh10-3col; the others take their task's mean. Quick
-# estimate from these: about 38 minutes (the test checks it stays within 45).
+# estimate from these: about 38 minutes (the test checks it stays within 45). The whole quick budget then
+# ran in 29 min 51 s on the same machine, LBF's SePS run with its 64,000 pre-training steps (two other
+# studies and a benchmark beside it most of the time).
 reference:
   machine: a 2-core Intel Xeon under load 3-8 (one XLA device)
   compile_seconds: 25

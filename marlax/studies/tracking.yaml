@@ -115,7 +115,9 @@ report:
 # sac_tracking and ppo_tracking with scripted prey on this project's 2-core Xeon under load 4-8: 4,078 and
 # 17,821 env steps per second of all seeds (training only; rounded down below for the evaluations),
 # compilation 16 s from a warm cache (about 75 s cold). The teams run two SAC learners per update (half
-# the rate); the other SAC runs are taken as coop-sac-shared. Quick estimate: about 25 minutes.
+# the rate); the other SAC runs are taken as coop-sac-shared. Quick estimate: about 22 minutes. The whole
+# quick budget then ran in 15 min 3 s on the same machine (compile cache warm from these short runs; another
+# study running beside it).
 reference:
   machine: a 2-core Intel Xeon under load 4-8 (two XLA devices)
   compile_seconds: 75
