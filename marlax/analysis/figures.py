@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
+import textwrap
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -104,7 +105,7 @@ def learning_curves(
     ax.xaxis.set_major_formatter(FuncFormatter(steps_label))
     ax.set_xlabel("environment steps per seed")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(textwrap.fill(title, 64), fontsize=10)  # wrapped: long task titles overflowed the canvas
     ax.grid(alpha=0.3)
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     save_figure(fig, path)
