@@ -113,15 +113,15 @@ def marlax_adapter_loop(map_name: str, num_envs: int, steps: int):
     import jax
 
     import marlax
+    from marlax.envs.scripted import random_actions
     from marlax.envs.wrappers import VecEnv
-    from marlax.experiment.evaluate import random_action
 
     world = marlax.make(f"jaxmarl/SMAX-{map_name}")
     vec = VecEnv(world, num_envs)
 
     def sample(key, state):
         masks = vec.action_mask(state)  # [E, N, A]: SMAX's available actions
-        return jax.vmap(lambda k, m: random_action(world, k, m))(jax.random.split(key, num_envs), masks)
+        return jax.vmap(lambda k, m: random_actions(world, k, m))(jax.random.split(key, num_envs), masks)
 
     reset, chunk = common.random_rollout(vec, steps, sample)
     state, obs = jax.jit(reset)(jax.random.PRNGKey(0))

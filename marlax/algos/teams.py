@@ -130,8 +130,7 @@ class TeamsConfig:
     )
 
     def __post_init__(self) -> None:
-        specs = [parse_team(i, raw) for i, raw in enumerate(self.teams)]
-        names = [s.name for s in specs]
+        names = [s.name for s in self.specs]  # parses (and checks) every team once
         check(len(set(names)) == len(names), f"algo.teams: team names must differ, got {names}")
 
     @functools.cached_property
@@ -373,15 +372,23 @@ class Teams:
         self.policy = policy
         self.placement = placement
         self.chunk_updates = config.chunk_updates
-        templates = [self._learner(t, None) for t in policy.learning]
+        # Each learning team's learner without opponents: what initialises its state and decides
+        # what its checkpoints hold (built once; updates build their own, with the opponents).
+        self.templates = [self._learner(t, None) for t in policy.learning]
         names = [policy.teams[t].name for t in policy.learning]
         self.metric_names = (
             "env_steps",
             "episode_return",
-            *(f"{n}_{m}" for n, learner in zip(names, templates, strict=True) for m in learner.metric_names),
+            *(
+                f"{n}_{m}"
+                for n, learner in zip(names, self.templates, strict=True)
+                for m in learner.metric_names
+            ),
         )
         self.finite_metrics = tuple(
-            f"{n}_{m}" for n, learner in zip(names, templates, strict=True) for m in learner.finite_metrics
+            f"{n}_{m}"
+            for n, learner in zip(names, self.templates, strict=True)
+            for m in learner.finite_metrics
         )
 
     def _learner(self, t: int, actor_params: tuple[Any, ...] | None) -> Any:
@@ -400,9 +407,7 @@ class Teams:
 
     def init(self, key: jax.Array) -> TeamsState:
         keys = jax.random.split(key, len(self.policy.learning))
-        states = tuple(
-            self._learner(t, None).init(k) for t, k in zip(self.policy.learning, keys, strict=True)
-        )
+        states = tuple(learner.init(k) for learner, k in zip(self.templates, keys, strict=True))
         return TeamsState(self._params(states), states)
 
     def update(self, state: TeamsState) -> tuple[TeamsState, dict[str, jax.Array]]:
@@ -428,15 +433,14 @@ class Teams:
     def checkpointed(self, state: TeamsState) -> TeamsState:
         """Each team's learner decides what of its state a checkpoint holds."""
         teams = tuple(
-            checkpointed(self._learner(t, None), s)
-            for t, s in zip(self.policy.learning, state.teams, strict=True)
+            checkpointed(learner, s) for learner, s in zip(self.templates, state.teams, strict=True)
         )
         return state.replace(teams=teams)
 
     def resumed(self, saved: TeamsState, fresh: TeamsState) -> TeamsState:
         teams = tuple(
-            resumed(self._learner(t, None), s, f)
-            for t, s, f in zip(self.policy.learning, saved.teams, fresh.teams, strict=True)
+            resumed(learner, s, f)
+            for learner, s, f in zip(self.templates, saved.teams, fresh.teams, strict=True)
         )
         return saved.replace(teams=teams)
 

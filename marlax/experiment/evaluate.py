@@ -19,11 +19,6 @@ from marlax.networks.policy import Policy
 DEFAULT_HORIZON = 1000
 
 
-def random_action(env: MultiAgentEnv, key: jax.Array, mask: jax.Array) -> jax.Array:
-    """Uniform random valid actions ``[N]`` (or uniform in the box ``[N, A]``)."""
-    return random_actions(env, key, mask)
-
-
 def episodes(
     env: MultiAgentEnv, policy: Policy, params: Any, key: jax.Array, num_episodes: int, mode: str
 ) -> dict[str, jax.Array]:
@@ -41,7 +36,7 @@ def episodes(
     def act(key, obs, state, carry, first):
         mask = env.action_mask(state)
         if mode == "random":
-            return random_action(env, key, mask), carry
+            return random_actions(env, key, mask), carry
         entities = env.entities(state) if policy.needs_entities else None
         action, carry = policy.act(
             params["actor"], key, obs, mask, carry, first, greedy=mode == "greedy", entities=entities

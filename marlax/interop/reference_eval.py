@@ -472,13 +472,13 @@ def check(
 def _actor(world: MultiAgentEnv, policy: Any, mode: str) -> Callable:
     """``(actor_params, keys [B], obs [B, N, D], mask [B, N, A], carry [B, N, H], first [B],
     entities [B, ...] | None) -> (actions [B, N] or [B, N, A], carry)``, compiled."""
-    from marlax.experiment.evaluate import random_action
+    from marlax.envs.scripted import random_actions
 
     space = world.spec.action_spaces[0]
 
     def one(actor, key, obs, mask, carry, first, entities):
         if mode == "random":
-            return random_action(world, key, mask), carry
+            return random_actions(world, key, mask), carry
         action, carry = policy.act(actor, key, obs, mask, carry, first, mode == "greedy", entities)
         return (action if world.spec.discrete else jnp.clip(action, space.low, space.high)), carry
 
