@@ -318,6 +318,14 @@ class Report:
             out += [f"- {line}" for line in record.get("budget_changes") or ["nothing"]]
         elif budget == "full":
             out += ["", "Budget: **full** (the paper's)."]
+        elif budget and record.get("budget_changes"):
+            about = record.get("budget_description")
+            out += [
+                "",
+                f"Budget: **{budget}**{f' ({about})' if about else ''}. Against the full (paper's) "
+                "budget it changes:",
+            ]
+            out += [f"- {line}" for line in record["budget_changes"]]
         elif budget:
             out += ["", "Budget: the runs' own settings (the study has no quick and full budgets)."]
         seeds = sorted({int(j["seeds"]) for j in self.jobs if "seeds" in j})

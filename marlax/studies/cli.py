@@ -79,7 +79,7 @@ def _list() -> None:
     for name, text in specs.available().items():
         study = specs.load(name)
         typer.echo(f"{name}: {text}")
-        for budget in ("quick", "full") if study.budgets else (name,):
+        for budget in study.budgets or (name,):
             planned = plan(study, budget)
             times = [run_seconds(p, study.reference, planned) for p in planned]
             seeds = "/".join(map(str, sorted({p.job.seeds for p in planned})))
@@ -89,6 +89,8 @@ def _list() -> None:
             if budget == "quick" and study.quick_minutes:
                 line += f" (stated: under {study.quick_minutes:g} min on a 2-core CPU)"
             typer.echo(line)
+            if budget not in ("quick", "full") and study.budgets[budget].description:
+                typer.echo(f"    {study.budgets[budget].description}")
 
 
 def reproduce(
@@ -96,6 +98,9 @@ def reproduce(
         str | None, typer.Argument(help="a bundled study (see --list) or a study YAML file")
     ] = None,
     quick: Annotated[bool, typer.Option(help="the quick budget (default: the paper's full budget)")] = False,
+    budget: Annotated[
+        str | None, typer.Option(help="a budget of the study by name (see --list); --quick is --budget quick")
+    ] = None,
     seeds: Annotated[int | None, typer.Option(min=1, help="seeds per run (default: the budget's)")] = None,
     out: OutOption = None,
     executor: ExecutorOption = "local",
@@ -120,9 +125,14 @@ def reproduce(
     from marlax.studies.study import open_study
 
     study = specs.load(name)
-    budget = "quick" if quick else "full"
+    if quick and budget not in (None, "quick"):
+        raise MarlaxError(f"--quick and --budget {budget} name two budgets; give one")
+    budget = "quick" if quick else budget or "full"
     if not study.budgets:
+        if budget != "full":
+            raise MarlaxError(f"study {study.name!r} has no budgets; drop --quick and --budget")
         budget = study.name
+    study.budget(budget)  # an unknown name is a one-line error naming the study's budgets
     suffix = (f"-{budget}" if study.budgets else "") + (f"-{seeds}seeds" if seeds else "")
     folder = out or f"runs/studies/{study.name}{suffix}"
     runner = _executor(executor, address, cpus_per_run)

@@ -76,6 +76,20 @@ budgets:
     only: [bpsh1, crware9, lbf]
     overrides: [train.total_updates=80]
     evaluation: {episodes: 10, periodic: 5}
+  # SMAX only, shortened to what this 2-core CPU trains in about 45 minutes (MAST on 3m: 3,190 env
+  # steps/s for 3 seeds, MAPPO's MLP 26,700): 150 updates of 1,024 steps (153,600 steps per seed), 3
+  # seeds, 10 periodic evaluations. The other tasks' 5M steps per seed at MAST's 330-750 env steps/s
+  # (3 seeds) would take days here.
+  cpu:
+    description: >-
+      SMAX 3m and 2s3z only, 150 updates of 1,024 steps (153,600 per seed; the full budget's 2,000), 3
+      seeds; about 45 minutes on a 2-core CPU
+    seeds: 3
+    only: [smax3m, smax2s3z]
+    tasks:
+      smax3m: [train.total_updates=150]
+      smax2s3z: [train.total_updates=150]
+    evaluation: {periodic: 10}
 report:
   tables:
     - title: "Table 5 analogue: final evaluation return (sampled actions, sum over agents), mean ± std"
@@ -152,3 +166,18 @@ reference:
     lbf-mast-e: 750
     lbf-mast-n: 750
     lbf-mast-g: 750
+    # SMAX 3m, from 10-update runs of 3 seeds at load 1-2 (training only, compilation 34-36 s): MAPPO
+    # 26,717 and MAST 3,190 env steps/s; the ablations and 2s3z (10 units, 3m's 6) not measured, set
+    # from 3m's MAST and half of it.
+    smax3m-mappo-mlp: 20000
+    smax3m-mast: 3000
+    smax3m-mast-i: 3000
+    smax3m-mast-e: 3000
+    smax3m-mast-n: 3000
+    smax3m-mast-g: 3000
+    smax2s3z-mappo-mlp: 12000
+    smax2s3z-mast: 1500
+    smax2s3z-mast-i: 1500
+    smax2s3z-mast-e: 1500
+    smax2s3z-mast-n: 1500
+    smax2s3z-mast-g: 1500

@@ -119,6 +119,19 @@ budgets:
       spread-nets: [train.total_steps=20000]
       coverage: [train.total_updates=60]
     evaluation: {episodes: 20, periodic: 10}
+  # The area-coverage runs of the full budget, which this 2-core CPU trains in about 40 minutes
+  # (measured rates for 3 seeds: 5x5 fixed 106,850 env steps/s, 12x12 27,200, randomised raw 49,600,
+  # randomised egocentric tile-mlp 6,800): the fixed maps at the paper's 1,000 updates of 5,000 steps,
+  # the randomised maps at 500, 3 seeds. simple_spread's full budget (the graph networks train at 140
+  # env steps/s here, about 10 h per 1M-step run of 5 seeds) is left to a faster machine.
+  cpu:
+    description: >-
+      area coverage only, as the full budget has it (fixed 5x5 and 12x12 maps, 1,000 updates) except
+      the randomised maps (500 updates), 3 seeds; about 40 minutes on a 2-core CPU
+    seeds: 3
+    only: [coverage, coverage-12x12, coverage-random]
+    tasks:
+      coverage-random: [train.total_updates=500]
 report:
   tables:
     - title: "Evaluation return (simple_spread: sampled actions, 50 episodes; coverage: see the runs)"
@@ -189,5 +202,9 @@ reference:
     spread-nets-egnn-dec-rel: 139
     spread-nets-e2gn2-dec-rel: 139
     coverage-ppo-mlp-raw: 12000
-    # Not measured (full budget only): the 5x5 rate scaled by the observation size, 148 against 29.
-    coverage-12x12-ppo-mlp-raw: 4000
+    # The full-budget coverage runs, from 20-update runs of 3 seeds (compilation 23-34 s) at load 1-2:
+    # 27,188 (12x12), 49,634 (randomised raw) and 6,804 (randomised egocentric tile-mlp) env steps/s,
+    # rounded down for the periodic evaluations.
+    coverage-12x12-ppo-mlp-raw: 20000
+    coverage-random-ppo-mlp-raw: 40000
+    coverage-random-ppo-egocentric-embedding: 6000

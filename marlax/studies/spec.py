@@ -18,6 +18,8 @@ A study is data, a YAML file whose first line is a ``# description`` comment::
       quick: {seeds: 3, overrides: [...], tasks: {spread: [train.total_steps=1000000]}}
       full: {seeds: 10, tasks: {spread: [train.total_steps=20000000]}}
       # a budget may train only some runs: only: [TASK or RUN LABEL, ...]
+      # further named budgets (marlax reproduce NAME --budget B) may follow, each with an
+      # optional description: what it is for
     report:
       tables: [{title: Evaluation return, metrics: [final_return, max_return, auc]}]
       curves: eval
@@ -78,6 +80,7 @@ class Budget:
     tasks: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     evaluation: Evaluation | None = None
     only: tuple[str, ...] = ()
+    description: str = ""
 
     def includes(self, run: Run) -> bool:
         """Whether this budget trains ``run`` (its task or its label is in ``only``)."""
@@ -294,7 +297,9 @@ def _budgets(data: Any, tasks: Mapping[str, Task], labels: tuple[str, ...] = ())
     out = {}
     for name, body in data.items():
         where = f"budgets.{name}"
-        body = _check_keys(body or {}, ("seeds", "overrides", "tasks", "evaluation", "only"), where)
+        body = _check_keys(
+            body or {}, ("seeds", "overrides", "tasks", "evaluation", "only", "description"), where
+        )
         per_task = body.get("tasks") or {}
         if not isinstance(per_task, Mapping):
             raise MarlaxError(f"{where}.tasks must map task names to overrides")
@@ -315,6 +320,7 @@ def _budgets(data: Any, tasks: Mapping[str, Task], labels: tuple[str, ...] = ())
             {t: _strings(v, f"{where}.tasks.{t}") for t, v in per_task.items()},
             _evaluation(body.get("evaluation"), f"{where}.evaluation"),
             tuple(str(x) for x in only),
+            str(body.get("description") or ""),
         )
     if out and not {"quick", "full"} <= set(out):
         raise MarlaxError("a study with budgets needs both a quick and a full budget")

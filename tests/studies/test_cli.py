@@ -118,3 +118,38 @@ def test_report_command(main, capsys, tmp_path):
     assert main(["report", str(tmp_path / "s")]) == 0
     assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 's' / 'report.md'}"
     assert main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_a_named_budget_trains_its_runs_and_the_report_says_what_it_changes(shell, tmp_path, fake_training):
+    study = tmp_path / "mine.yaml"
+    study.write_text(
+        "# a study file\nseeds: 2\ntasks: {spread: {title: Spread}, lbf: {title: LBF}}\n"
+        "runs: [{task: spread, method: IPPO, preset: ippo_spread},\n"
+        "       {task: lbf, method: IPPO, preset: ippo_lbf_8x8_2p_3f}]\n"
+        "budgets:\n  full: {}\n  quick: {seeds: 1}\n"
+        "  short: {description: lbf only and shorter, only: [lbf], tasks: {lbf: [train.total_steps=4096]}}\n"
+    )
+    args = ["reproduce", str(study), "--budget", "short", "--out", str(tmp_path / "o"), "--quiet"]
+    code, output = shell(args)
+    assert code == 0, output
+    assert "mine (short budget): 1 runs x 2 seeds, 8,192 environment steps" in output
+    assert fake_training == ["lbf-ippo"]
+    text = (tmp_path / "o" / "report.md").read_text()
+    assert "Budget: **short** (lbf only and shorter). Against the full (paper's) budget it changes:" in text
+    assert "- train.total_steps: 1,000,000 -> 4096 (lbf)" in text
+    assert "- runs: 2 -> 1 (tasks left out: spread)" in text
+
+
+def test_budget_errors_are_one_line(main, capsys, tmp_path):
+    assert main(["reproduce", "baselines", "--budget", "huge", "--out", str(tmp_path / "a")]) == 2
+    assert main(["reproduce", "baselines", "--quick", "--budget", "full", "--out", str(tmp_path / "b")]) == 2
+    study = tmp_path / "plain.yaml"
+    study.write_text("# plain\ntasks: {s: {title: S}}\nruns: [{task: s, method: M, preset: ippo_spread}]\n")
+    assert main(["reproduce", str(study), "--quick", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "error: study 'baselines' has no budget 'huge'; it has full, quick",
+        "error: --quick and --budget full name two budgets; give one",
+        "error: study 'plain' has no budgets; drop --quick and --budget",
+    ]
+    assert not any((tmp_path / name).exists() for name in "abc")
