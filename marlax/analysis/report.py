@@ -104,9 +104,13 @@ class Report:
 
     # -- tables ---------------------------------------------------------------------------------
 
-    def rows(self, metrics: Sequence[str]) -> list[tables.Row]:
+    def rows(self, metrics: Sequence[str], only: Sequence[str] = ()) -> list[tables.Row]:
+        """One row per finished run of the tasks in ``only`` (empty: every task), then the
+        normalised aggregate over those tasks."""
+        chosen = [t for t in self.tasks if not only or t in only]
         out = []
-        for task, title in self.tasks.items():
+        for task in chosen:
+            title = self.tasks[task]
             for method, run in self.finished(task):
                 strata = {}
                 for metric in metrics:
@@ -114,16 +118,17 @@ class Report:
                     if values:
                         strata[metric] = [[values[s] for s in sorted(values)]]
                 out.append(tables.Row(title, method, strata))
-        out.extend(self.aggregate_rows([x for x in metrics if not x.startswith("world:")]))
+        out.extend(self.aggregate_rows([x for x in metrics if not x.startswith("world:")], chosen))
         return out
 
-    def aggregate_rows(self, metrics: Sequence[str]) -> list[tables.Row]:
-        """Per method, each task's scores normalised (0: random policy, 1: the task's best mean)."""
-        if len(self.tasks) < 2 or not metrics:
+    def aggregate_rows(self, metrics: Sequence[str], chosen: Sequence[str]) -> list[tables.Row]:
+        """Per method, each of the ``chosen`` tasks' scores normalised (0: random policy, 1: the
+        task's best mean)."""
+        if len(chosen) < 2 or not metrics:
             return []
         scores: dict[str, dict[str, list[list[float]]]] = {}
         for metric in metrics:
-            for task in self.tasks:
+            for task in chosen:
                 found = self.finished(task)
                 per_method = {meth: list(m.per_seed(run, metric).values()) for meth, run in found}
                 means = [float(np.mean(v)) for v in per_method.values() if v]
@@ -137,7 +142,7 @@ class Report:
                     if values:
                         normalised = [(v - low) / (high - low) for v in values]
                         scores.setdefault(meth, {}).setdefault(metric, []).append(normalised)
-        full = len(self.tasks)
+        full = len(chosen)
         return [
             tables.Row(AGGREGATE, meth, {k: v for k, v in scores[meth].items() if len(v) == full})
             for meth in self.methods
@@ -163,11 +168,12 @@ class Report:
                 continue
             titles = {x: m.metric_title(x) for x in have}
             ranked = {x for x in have if not x.startswith("world:")}
-            out.append(tables.markdown(self.rows(have), have, titles, ranked=ranked))
+            only = spec.get("tasks") or ()
+            out.append(tables.markdown(self.rows(have, only), have, titles, ranked=ranked))
             legend = tables.LEGEND
             if len(ranked) < len(have):
                 legend += " World metrics are not ranked: whether more is better depends on the metric."
-            if len(self.tasks) > 1:
+            if len([t for t in self.tasks if not only or t in only]) > 1:
                 legend += (
                     f" *{AGGREGATE}*: each task's scores mapped to 0 = uniform random policy, 1 = the task's"
                     " best mean, bootstrap stratified by task."

@@ -108,10 +108,16 @@ class Run:
 
 @dataclasses.dataclass(frozen=True)
 class Table:
-    """A report table: one row per task and method, a column pair per metric."""
+    """A report table: one row per task and method, a column pair per metric; ``tasks``: only
+    these tasks' rows (empty: every task)."""
 
     title: str
     metrics: tuple[str, ...]
+    tasks: tuple[str, ...] = ()
+
+    def record(self) -> dict[str, Any]:
+        """The JSON form in ``study.json``."""
+        return {"title": self.title, "metrics": list(self.metrics), "tasks": list(self.tasks)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,7 +157,7 @@ class Report:
     def record(self) -> dict[str, Any]:
         """The JSON form a study directory's ``study.json`` keeps."""
         return {
-            "tables": [{"title": t.title, "metrics": list(t.metrics)} for t in self.tables],
+            "tables": [t.record() for t in self.tables],
             "curves": self.curves,
             "blocks": dataclasses.asdict(self.blocks) if self.blocks else None,
             "sweeps": report_spec.record(self.sweeps),
@@ -327,6 +333,9 @@ def _budgets(data: Any, tasks: Mapping[str, Task], labels: tuple[str, ...] = ())
     return out
 
 
+TABLE_KEYS = ("title", "metrics", "tasks")
+
+
 def _report(
     data: Any, tasks: Mapping[str, Task] | None = None, pairs: tuple[tuple[str, str], ...] = ()
 ) -> Report:
@@ -342,12 +351,21 @@ def _report(
         if not isinstance(data["tables"], list):
             raise MarlaxError("report.tables must be a list of {title, metrics}")
         tables = tuple(
-            Table(str(t.get("title", "Results")), tuple(str(m) for m in t.get("metrics") or ()))
-            for t in (_check_keys(t, ("title", "metrics"), "report.tables[]") for t in data["tables"])
+            Table(
+                str(t.get("title", "Results")),
+                tuple(str(m) for m in t.get("metrics") or ()),
+                tuple(str(x) for x in t.get("tasks") or ()),
+            )
+            for t in (_check_keys(t, TABLE_KEYS, "report.tables[]") for t in data["tables"])
         )
     from marlax.analysis.metrics import check_metric
 
     for table in tables:
+        for task in table.tasks:
+            if tasks and task not in tasks:
+                raise MarlaxError(
+                    f"report table {table.title!r} names task {task!r}, which is not the study's"
+                )
         for metric in table.metrics:
             check_metric(metric)
     tasks = tasks or {}

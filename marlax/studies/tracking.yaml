@@ -78,6 +78,7 @@ report:
       metrics: [final_return, max_return, random_return]
     - title: "Each team's final return (cooperative-competitive)"
       metrics: ["world:return_predators", "world:return_prey"]
+      tasks: [comp]
     - title: "Tracking metrics (final evaluation)"
       metrics: ["world:prey_covered", "world:predator_spread", "world:clumping_rate", "world:catches"]
   curves: eval

@@ -136,3 +136,24 @@ def test_study_record_is_not_modified_by_the_report(study):
     before = (study / "study.json").read_text()
     report.write(study)
     assert json.loads((study / "study.json").read_text()) == json.loads(before)
+
+
+def test_a_table_limited_to_some_tasks_shows_only_their_rows_and_no_aggregate(study):
+    record = json.loads((study / "study.json").read_text())
+    record["report"]["tables"].append({"title": "Task B only", "metrics": ["final_return"], "tasks": ["b"]})
+    (study / "study.json").write_text(json.dumps(record))
+    text = report.write(study).read_text()
+    limited = text.split("### Task B only", 1)[1].split("###", 1)[0]
+    assert "| Task B | M1 |" in limited
+    assert "| Task A |" not in limited and "all tasks (normalised)" not in limited
+    first = text.split("### Returns", 1)[1].split("### Task B only", 1)[0]
+    assert "| Task A | M1 |" in first and "| all tasks (normalised) | M1 |" in first
+
+
+def test_a_table_naming_a_task_the_study_lacks_is_an_error():
+    from marlax.studies import spec
+
+    data = {"tasks": {"t": {}}, "runs": [{"task": "t", "preset": "p"}]}
+    data["report"] = {"tables": [{"title": "T", "metrics": ["final_return"], "tasks": ["u"]}]}
+    with pytest.raises(MarlaxError, match="report table 'T' names task 'u', which is not the study's"):
+        spec.from_dict(data, "s", "a study")
