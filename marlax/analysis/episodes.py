@@ -3,12 +3,13 @@ that draw whole episodes, a trajectory figure beside it.
 
 Each entry (``{task, method, title, greedy, seed}``, :class:`marlax.studies.report_spec.Episode`)
 loads the run's latest checkpoint with :func:`marlax.policy.load`, plays one episode of its
-trained seed index ``seed`` (greedy or sampled actions; default: the mode the run evaluated
-with) from the fixed key :data:`marlax.analysis.render.EPISODE_KEY`, and writes
-``figures/episode-LABEL.gif`` with :func:`marlax.analysis.render.write_gif`. A world whose
-unwrapped environment has ``render_trajectory(states, ax, by_agent=False)`` (area coverage)
-also gets ``figures/trajectory-LABEL.png``: the episode's paths and covered tiles, and beside
-them the tiles tinted by the agent first on each (the paper's division of labour). Runs that
+trained seed index ``seed`` (``best``: the seed with the highest final evaluation return;
+greedy or sampled actions; default: the mode the run evaluated with) from the fixed key
+:data:`marlax.analysis.render.EPISODE_KEY`, and writes ``figures/episode-LABEL.gif`` with
+:func:`marlax.analysis.render.write_gif`. A world whose unwrapped environment has
+``render_trajectory(states, ax, by_agent=False)`` (area coverage) also gets
+``figures/trajectory-LABEL.png``: the episode's paths and covered tiles, and beside them the
+tiles tinted by the agent first on each (the paper's division of labour). Runs that
 are not finished are listed, not rendered.
 """
 
@@ -26,7 +27,20 @@ def _file_stem(spec: dict[str, Any]) -> str:
     from marlax.studies.grid import slug
 
     mode = {True: "greedy", False: "sample", None: "run-mode"}[spec.get("greedy")]
-    return slug(f"{spec['task']}-{spec['method']}-seed{int(spec.get('seed', 0))}-{mode}")
+    return slug(f"{spec['task']}-{spec['method']}-seed{spec.get('seed', 0)}-{mode}")
+
+
+def _seed_index(spec: dict[str, Any], run: m.RunData, seeds: int) -> tuple[int, str]:
+    """The trained seed index an entry plays and how it was chosen (``best``: the highest final
+    evaluation return of the run's own mode, the first such seed on a tie)."""
+    seed = spec.get("seed", 0)
+    if seed != "best":
+        return int(seed), ""
+    finals = m.per_seed(run, "final_return")
+    if not finals:
+        raise MarlaxError("seed best needs the run's final evaluation, which eval.csv lacks")
+    ranked = sorted(range(seeds), key=lambda i: -finals.get(i, -float("inf")))
+    return ranked[0], f", the best final evaluation return of {seeds} seeds"
 
 
 def trajectory_figure(env: Any, states: list[Any], path: Any, title: str) -> bool:
@@ -59,7 +73,7 @@ def _render(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> li
 
     loaded = policy.load(run.path)
     seeds = jax.tree_util.tree_leaves(loaded.params)[0].shape[0]
-    seed = int(spec.get("seed", 0))
+    seed, chosen = _seed_index(spec, run, seeds)
     if seed >= seeds:
         return [f"- {title}: not rendered: seed index {seed} is out of range; the run has {seeds} seeds."]
     greedy = spec.get("greedy")
@@ -75,7 +89,7 @@ def _render(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> li
     actions = "greedy" if greedy else "sampled"
     facts = (
         f"{len(states) - 1} steps, return {total:.2f} (sum over agents), {actions} actions, seed index "
-        f"{seed}, checkpoint of update {loaded.update}"
+        f"{seed}{chosen}, checkpoint of update {loaded.update}"
     )
     if trajectory_figure(loaded.env, states, folder / f"trajectory-{stem}.png", f"{title} ({facts})"):
         images.append(f"![{title}: trajectories](figures/trajectory-{stem}.png)")

@@ -119,18 +119,23 @@ budgets:
       spread-nets: [train.total_steps=20000]
       coverage: [train.total_updates=60]
     evaluation: {episodes: 20, periodic: 10}
-  # The area-coverage runs of the full budget, which this 2-core CPU trains in about 40 minutes
-  # (measured rates for 3 seeds: 5x5 fixed 106,850 env steps/s, 12x12 27,200, randomised raw 49,600,
-  # randomised egocentric tile-mlp 6,800): the fixed maps at the paper's 1,000 updates of 5,000 steps,
-  # the randomised maps at 500, 3 seeds. simple_spread's full budget (the graph networks train at 140
-  # env steps/s here, about 10 h per 1M-step run of 5 seeds) is left to a faster machine.
+  # What of the full budget this 2-core CPU trains in about 1 h 40 min: the simple_spread frames x
+  # control runs of the MLP at the paper's 1M steps (9,000 env steps/s for 3 seeds: about 6 min each)
+  # and the area-coverage runs (measured rates for 3 seeds: 5x5 fixed 106,850 env steps/s, 12x12
+  # 27,200, randomised raw 49,600, randomised egocentric tile-mlp 6,800): the fixed maps at the paper's
+  # 1,000 updates of 5,000 steps, the randomised maps at 500; 3 seeds. Left to a faster machine: the
+  # network kinds (the graph networks train at 140 env steps/s here, about 10 h per 1M-step run of 5
+  # seeds) and the CTDE arm.
   cpu:
     description: >-
-      area coverage only, as the full budget has it (fixed 5x5 and 12x12 maps, 1,000 updates) except
-      the randomised maps (500 updates), 3 seeds; about 40 minutes on a 2-core CPU
+      simple_spread's MLP frames x control runs at 1M steps and area coverage (fixed 5x5 and 12x12
+      maps, 1,000 updates; randomised maps, 500), 3 seeds; no network kinds, no CTDE arm; about
+      1 h 40 min on a 2-core CPU
     seeds: 3
-    only: [coverage, coverage-12x12, coverage-random]
+    only: [spread-mlp-dec-abs, spread-mlp-dec-rel, spread-mlp-cen-abs, spread-mlp-cen-rel,
+           coverage, coverage-12x12, coverage-random]
     tasks:
+      spread: [train.total_steps=1000000]
       coverage-random: [train.total_updates=500]
 report:
   tables:
@@ -146,11 +151,14 @@ report:
   step_times:
     title: "Wall time per environment step (simple_spread: network kinds and control)"
     tasks: [spread-nets]
-  # Figure 5: one greedy episode of each fixed-map coverage run (the 12x12 one in the full budget only).
+  # Figure 5: one greedy episode of each fixed-map coverage run (the 12x12 one not in the quick budget),
+  # played by the seed with the best final return (the paper draws a trained policy that covers the map;
+  # the table's spread across seeds shows how often one does).
   episodes:
-    - {task: coverage, method: PPO MLP raw, title: "Area coverage 5x5, fixed map (Figure 5a)", greedy: true}
+    - {task: coverage, method: PPO MLP raw, title: "Area coverage 5x5, fixed map (Figure 5a)", greedy: true,
+       seed: best}
     - {task: coverage-12x12, method: PPO MLP raw, title: "Area coverage 12x12, fixed map (Figure 5b)",
-       greedy: true}
+       greedy: true, seed: best}
   # The paper's findings (sections 6.1-6.2), on the final evaluation return unless said.
   claims:
     - claim: "Centralised policies significantly outperform decentralised ones under both frames (6.2)"

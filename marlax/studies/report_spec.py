@@ -92,13 +92,14 @@ class Training:
 @dataclasses.dataclass(frozen=True)
 class Episode:
     """One episode of the run of ``method`` on ``task``, played by its trained seed index
-    ``seed`` with greedy (or sampled) actions, None: the run's evaluation mode."""
+    ``seed`` (``"best"``: the seed with the highest final evaluation return) with greedy (or
+    sampled) actions, None: the run's evaluation mode."""
 
     task: str
     method: str
     title: str = ""
     greedy: bool | None = None
-    seed: int = 0
+    seed: int | str = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,9 +266,9 @@ def episodes(
         if greedy is not None and not isinstance(greedy, bool):
             raise MarlaxError(f"{where}.greedy must be true or false, got {greedy!r}")
         seed = body.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        if seed != "best" and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise MarlaxError(
-                f"{where}.seed must be a seed index >= 0 (0: the run's first seed), got {seed!r}"
+                f"{where}.seed must be a seed index >= 0 (0: the run's first seed) or best, got {seed!r}"
             )
         out.append(Episode(task, method, str(body.get("title") or ""), greedy, seed))
     return tuple(out)

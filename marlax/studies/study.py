@@ -112,6 +112,10 @@ def open_study(
                 f"{str(directory.path)!r} holds another study or other settings ({existing.get('name')}, "
                 f"{existing.get('budget')} budget); choose another --out"
             )
+        if existing.get("report") != record["report"]:
+            # The report options do not change what trains: a study file's edited report section
+            # applies to the next report of a study directory that trained the same jobs.
+            directory.write_study({**existing, "report": record["report"]})
         return opened
     if directory.path.exists() and any(directory.path.iterdir()):
         raise MarlaxError(

@@ -7,7 +7,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from marlax.analysis import figures, report, training
+from marlax.analysis import figures, metrics, report, training
 from marlax.errors import MarlaxError
 from marlax.experiment import runner
 from marlax.experiment.rundir import RunDir
@@ -157,11 +157,11 @@ TINY_COVERAGE = [
 
 def test_episodes_render_a_trained_coverage_run_and_list_unfinished_ones(tmp_path):
     study = tmp_path / "study"
-    config, preset = runner.resolve("ppo_coverage_5x5", TINY_COVERAGE, seeds=1)
+    config, preset = runner.resolve("ppo_coverage_5x5", TINY_COVERAGE, seeds=2)
     runner.train(config, RunDir(study / "runs/cov"), preset, progress=False, log=lambda _: None)
     RunDir(study / "runs/later").create({"preset": preset})  # started, never finished
     jobs = [
-        {"label": "cov", "task": "coverage", "method": "PPO", "seeds": 1},
+        {"label": "cov", "task": "coverage", "method": "PPO", "seeds": 2},
         {"label": "later", "task": "coverage", "method": "PPO big", "seeds": 1},
     ]
     record = {
@@ -176,6 +176,7 @@ def test_episodes_render_a_trained_coverage_run_and_list_unfinished_ones(tmp_pat
             "episodes": [
                 {"task": "coverage", "method": "PPO", "title": "Five by five"},
                 {"task": "coverage", "method": "PPO", "seed": 3},
+                {"task": "coverage", "method": "PPO", "seed": "best", "title": "Best"},
                 {"task": "coverage", "method": "PPO big"},
             ],
         },
@@ -191,7 +192,12 @@ def test_episodes_render_a_trained_coverage_run_and_list_unfinished_ones(tmp_pat
     assert "greedy actions" in text  # the run evaluated greedily, so its episode is greedy
     assert (study / f"figures/trajectory-{stem}.png").read_bytes()[:8] == PNG
     assert f"![Five by five: trajectories](figures/trajectory-{stem}.png)" in text
-    assert "seed index 3 is out of range; the run has 1 seeds" in text
+    assert "seed index 3 is out of range; the run has 2 seeds" in text
+    finals = metrics.per_seed(metrics.load(study / "runs/cov"), "final_return")
+    best = max(sorted(finals), key=lambda s: finals[s])
+    best_text = text.split("### Best", 1)[1]
+    assert f"seed index {best}, the best final evaluation return of 2 seeds" in best_text
+    assert (study / "figures/episode-coverage-ppo-seedbest-run-mode.gif").is_file()
     assert "- PPO big on Coverage 5x5: not rendered: the run is not finished." in text
     # The trained run's metrics.csv has policy_loss; the absent column is listed, not drawn.
     assert "### Losses: Coverage 5x5" in text and "no_such_column (PPO)" in text

@@ -1,8 +1,10 @@
 """Running studies: the local executor, resuming after a kill, failures, the Ray executor."""
 
+import dataclasses
 import json
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -12,6 +14,7 @@ from filelock import FileLock
 
 from marlax.analysis.report import WALL_TIME
 from marlax.experiment import runner
+from marlax.studies import spec
 from marlax.studies import study as studies
 from marlax.studies.execute import FAILED, FINISHED
 from marlax.studies.layout import StudyDir
@@ -168,6 +171,22 @@ def test_a_directory_holding_another_study_is_refused(local_study, tmp_path):
     (tmp_path / "x" / "file").write_text("")
     with pytest.raises(Exception, match="not a study directory"):
         studies.open_study(other, str(tmp_path / "x"), "tiny")
+
+
+def test_reopening_with_other_report_options_keeps_the_runs_and_takes_the_new_options(local_study, tmp_path):
+    path = tmp_path / "copy"
+    shutil.copytree(local_study, path)
+    before = json.loads((path / "study.json").read_text())
+    tables = (spec.Table("Final only", ("final_return",)),)
+    edited = dataclasses.replace(tiny_study(), report=spec.Report(tables=tables))
+    opened = studies.open_study(edited, str(path), "tiny")
+    assert opened.todo() == []  # nothing to train again
+    after = json.loads((path / "study.json").read_text())
+    assert after["report"]["tables"] == [{"title": "Final only", "metrics": ["final_return"], "tasks": []}]
+    del after["report"], before["report"]
+    assert after == before
+    text = studies.run(opened, LocalExecutor(), **QUIET).report.read_text()
+    assert "### Final only" in text and "### Evaluation return" not in text
 
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # Ray starts its processes from this one
