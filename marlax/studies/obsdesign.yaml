@@ -151,14 +151,17 @@ report:
   step_times:
     title: "Wall time per environment step (simple_spread: network kinds and control)"
     tasks: [spread-nets]
-  # Figure 5: one greedy episode of each fixed-map coverage run (the 12x12 one not in the quick budget),
-  # played by the seed with the best final return (the paper draws a trained policy that covers the map;
-  # the table's spread across seeds shows how often one does).
+  # Figure 5: one episode of each fixed-map coverage run (the 12x12 one not in the quick budget), played
+  # by the seed with the best final return (the paper draws a trained policy that covers the map; the
+  # table's spread across seeds shows how often one does). 5x5: greedy, as the run evaluates. 12x12:
+  # sampled actions, the policy as it trains: after 1,000 updates its greedy actions walk the agents into
+  # walls for the whole episode on every seed (the world-metrics table: wall collisions, coverage), while
+  # its sampled episodes score above the uniform random policy's.
   episodes:
     - {task: coverage, method: PPO MLP raw, title: "Area coverage 5x5, fixed map (Figure 5a)", greedy: true,
        seed: best}
     - {task: coverage-12x12, method: PPO MLP raw, title: "Area coverage 12x12, fixed map (Figure 5b)",
-       greedy: true, seed: best}
+       greedy: false, seed: best}
   # The paper's findings (sections 6.1-6.2), on the final evaluation return unless said.
   claims:
     - claim: "Centralised policies significantly outperform decentralised ones under both frames (6.2)"
