@@ -101,6 +101,7 @@ report:
   curves: eval
   step_times:
     title: "Wall time per environment step (attention over N agents against the MLP)"
+  # Each claim is checked on every task; the SMAX checks run in the full and cpu budgets only.
   claims:
     - claim: "MAST converges best: best or within one std of the best on every task (Table 5)"
       checks:
@@ -114,28 +115,42 @@ report:
         - {at_least: [crware9, MAST], than: [crware9, MAST-E], metric: final_return}
         - {at_least: [crware9, MAST], than: [crware9, MAST-N], metric: final_return}
         - {at_least: [lbf, MAST], than: [lbf, MAST-I], metric: final_return}
+        - {at_least: [smax3m, MAST], than: [smax3m, MAST-I], metric: final_return}
+        - {at_least: [smax2s3z, MAST], than: [smax2s3z, MAST-I], metric: final_return}
         - {at_least: [lbf, MAST], than: [lbf, MAST-E], metric: final_return}
+        - {at_least: [smax3m, MAST], than: [smax3m, MAST-E], metric: final_return}
+        - {at_least: [smax2s3z, MAST], than: [smax2s3z, MAST-E], metric: final_return}
         - {at_least: [lbf, MAST], than: [lbf, MAST-N], metric: final_return}
+        - {at_least: [smax3m, MAST], than: [smax3m, MAST-N], metric: final_return}
+        - {at_least: [smax2s3z, MAST], than: [smax2s3z, MAST-N], metric: final_return}
     - claim: "MAST-N, with neither property, learns slowest (below MAST in area under the curve)"
       checks:
         - {below: [bpsh1, MAST-N], than: [bpsh1, MAST], metric: auc}
         - {below: [crware9, MAST-N], than: [crware9, MAST], metric: auc}
         - {below: [lbf, MAST-N], than: [lbf, MAST], metric: auc}
+        - {below: [smax3m, MAST-N], than: [smax3m, MAST], metric: auc}
+        - {below: [smax2s3z, MAST-N], than: [smax2s3z, MAST], metric: auc}
     - claim: "MAST-G improves on MAST-I: reaches at least its mean minus one std on every task (the paper: most scenarios)"
       checks:
         - {at_least: [bpsh1, MAST-G], than: [bpsh1, MAST-I], metric: final_return}
         - {at_least: [crware9, MAST-G], than: [crware9, MAST-I], metric: final_return}
         - {at_least: [lbf, MAST-G], than: [lbf, MAST-I], metric: final_return}
+        - {at_least: [smax3m, MAST-G], than: [smax3m, MAST-I], metric: final_return}
+        - {at_least: [smax2s3z, MAST-G], than: [smax2s3z, MAST-I], metric: final_return}
     - claim: "The PMA converges more reliably than the GCN: MAST at least MAST-G"
       checks:
         - {at_least: [bpsh1, MAST], than: [bpsh1, MAST-G], metric: final_return}
         - {at_least: [crware9, MAST], than: [crware9, MAST-G], metric: final_return}
         - {at_least: [lbf, MAST], than: [lbf, MAST-G], metric: final_return}
+        - {at_least: [smax3m, MAST], than: [smax3m, MAST-G], metric: final_return}
+        - {at_least: [smax2s3z, MAST], than: [smax2s3z, MAST-G], metric: final_return}
     - claim: "MAST outperforms MAPPO with MLPs (at least its mean minus one std on every task; Table 1)"
       checks:
         - {at_least: [bpsh1, MAST], than: [bpsh1, MAPPO (MLP)], metric: final_return}
         - {at_least: [crware9, MAST], than: [crware9, MAPPO (MLP)], metric: final_return}
         - {at_least: [lbf, MAST], than: [lbf, MAPPO (MLP)], metric: final_return}
+        - {at_least: [smax3m, MAST], than: [smax3m, MAPPO (MLP)], metric: final_return}
+        - {at_least: [smax2s3z, MAST], than: [smax2s3z, MAPPO (MLP)], metric: final_return}
 # Measured with short runs of the quick budget's jobs (3 seeds; 10 updates of bpsh1-mast, lbf-mast and
 # bpsh1-mappo-mlp, 5 of crware9-mast) on this project's 2-core Xeon with one XLA device while other jobs kept
 # its load at 2-5: env steps per second of all seeds. These short runs are dominated by the final
