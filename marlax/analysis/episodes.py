@@ -16,6 +16,7 @@ are not finished are listed, not rendered.
 from __future__ import annotations
 
 import inspect
+import textwrap
 from typing import Any
 
 from marlax.analysis import figures
@@ -60,7 +61,7 @@ def trajectory_figure(env: Any, states: list[Any], path: Any, title: str) -> boo
     draw(states, axes[0, 0])
     if two:
         draw(states, axes[0, 1], by_agent=True)
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(textwrap.fill(title, 110 if two else 55), fontsize=10)  # wrapped to the canvas width
     figures.save_figure(fig, path)
     return True
 

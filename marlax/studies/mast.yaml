@@ -76,14 +76,14 @@ budgets:
     only: [bpsh1, crware9, lbf]
     overrides: [train.total_updates=80]
     evaluation: {episodes: 10, periodic: 5}
-  # SMAX only, shortened to what this 2-core CPU trains in about 45 minutes (MAST on 3m: 3,190 env
+  # SMAX only, shortened to what a 2-core CPU trains in about an hour (MAST on 3m: 3,190 env
   # steps/s for 3 seeds, MAPPO's MLP 26,700): 150 updates of 1,024 steps (153,600 steps per seed), 3
   # seeds, 10 periodic evaluations. The other tasks' 5M steps per seed at MAST's 330-750 env steps/s
   # (3 seeds) would take days here.
   cpu:
     description: >-
       SMAX 3m and 2s3z only, 150 updates of 1,024 steps (153,600 per seed; the full budget's 2,000), 3
-      seeds; about 45 minutes on a 2-core CPU
+      seeds; 62 min on a 2-core CPU beside another study
     seeds: 3
     only: [smax3m, smax2s3z]
     tasks:
@@ -181,9 +181,9 @@ reference:
     lbf-mast-e: 750
     lbf-mast-n: 750
     lbf-mast-g: 750
-    # SMAX 3m, from 10-update runs of 3 seeds at load 1-2 (training only, compilation 34-36 s): MAPPO
-    # 26,717 and MAST 3,190 env steps/s; the ablations and 2s3z (10 units, 3m's 6) not measured, set
-    # from 3m's MAST and half of it.
+    # SMAX 3m, from 10-update runs of 3 seeds on a 2-core AMD EPYC at load 1-2 (training only,
+    # compilation 34-36 s): MAPPO 26,717 and MAST 3,190 env steps/s; the ablations and 2s3z (10 units,
+    # 3m's 6) not measured, set from 3m's MAST and half of it. The cpu budget then ran in 62 min.
     smax3m-mappo-mlp: 20000
     smax3m-mast: 3000
     smax3m-mast-i: 3000

@@ -119,7 +119,7 @@ budgets:
       spread-nets: [train.total_steps=20000]
       coverage: [train.total_updates=60]
     evaluation: {episodes: 20, periodic: 10}
-  # What of the full budget this 2-core CPU trains in about 1 h 40 min: the simple_spread frames x
+  # What of the full budget a 2-core CPU trains in about 75 min: the simple_spread frames x
   # control runs of the MLP at the paper's 1M steps (9,000 env steps/s for 3 seeds: about 6 min each)
   # and the area-coverage runs (measured rates for 3 seeds: 5x5 fixed 106,850 env steps/s, 12x12
   # 27,200, randomised raw 49,600, randomised egocentric tile-mlp 6,800): the fixed maps at the paper's
@@ -130,7 +130,7 @@ budgets:
     description: >-
       simple_spread's MLP frames x control runs at 1M steps and area coverage (fixed 5x5 and 12x12
       maps, 1,000 updates; randomised maps, 500), 3 seeds; no network kinds, no CTDE arm; about
-      1 h 40 min on a 2-core CPU
+      75 min on a 2-core CPU beside another study
     seeds: 3
     only: [spread-mlp-dec-abs, spread-mlp-dec-rel, spread-mlp-cen-abs, spread-mlp-cen-rel,
            coverage, coverage-12x12, coverage-random]
@@ -213,9 +213,10 @@ reference:
     spread-nets-egnn-dec-rel: 139
     spread-nets-e2gn2-dec-rel: 139
     coverage-ppo-mlp-raw: 12000
-    # The full-budget coverage runs, from 20-update runs of 3 seeds (compilation 23-34 s) at load 1-2:
-    # 27,188 (12x12), 49,634 (randomised raw) and 6,804 (randomised egocentric tile-mlp) env steps/s,
-    # rounded down for the periodic evaluations.
+    # The full-budget coverage runs, from 20-update runs of 3 seeds on a 2-core AMD EPYC at load 1-2
+    # (compilation 23-34 s): 27,188 (12x12), 49,634 (randomised raw) and 6,804 (randomised egocentric
+    # tile-mlp) env steps/s, rounded down for the periodic evaluations. The cpu budget then ran in 63
+    # min beside the mast study's (its coverage 5x5 run carried over from an earlier start).
     coverage-12x12-ppo-mlp-raw: 20000
     coverage-random-ppo-mlp-raw: 40000
     coverage-random-ppo-egocentric-embedding: 6000
