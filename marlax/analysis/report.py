@@ -431,4 +431,16 @@ def write(path: str | pathlib.Path) -> pathlib.Path:
     text = report.markdown()
     target = folder / "report.md"
     atomic_write(target, text)
+    _remove_unlinked_figures(report.directory.figures, text)
     return target
+
+
+def _remove_unlinked_figures(folder: pathlib.Path, text: str) -> None:
+    """Delete the files in ``folder`` that ``text`` does not link (``figures/NAME``): an earlier
+    report's figures whose names changed (another seed, mode or task) would otherwise stay beside
+    the current ones."""
+    if not folder.is_dir():
+        return
+    for path in folder.iterdir():
+        if path.is_file() and f"]({folder.name}/{path.name})" not in text:
+            path.unlink()

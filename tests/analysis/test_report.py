@@ -157,3 +157,12 @@ def test_a_table_naming_a_task_the_study_lacks_is_an_error():
     data["report"] = {"tables": [{"title": "T", "metrics": ["final_return"], "tasks": ["u"]}]}
     with pytest.raises(MarlaxError, match="report table 'T' names task 'u', which is not the study's"):
         spec.from_dict(data, "s", "a study")
+
+
+def test_figures_an_earlier_report_wrote_under_other_names_are_removed(study):
+    stale = study / "figures" / "episode-a-m1-seed0-greedy.gif"
+    stale.parent.mkdir(parents=True, exist_ok=True)
+    stale.write_bytes(b"GIF89a")
+    text = report.write(study).read_text()
+    assert not stale.exists()
+    assert (study / "figures" / "curves-a.png").is_file() and "](figures/curves-a.png)" in text
