@@ -119,21 +119,21 @@ budgets:
       spread-nets: [train.total_steps=20000]
       coverage: [train.total_updates=60]
     evaluation: {episodes: 20, periodic: 10}
-  # What of the full budget a 2-core CPU trains in about 75 min: the simple_spread frames x
-  # control runs of the MLP at the paper's 1M steps (9,000 env steps/s for 3 seeds: about 6 min each)
+  # What of the full budget a 2-core CPU trains in about 90 min: the simple_spread frames x
+  # control runs of the MLP (CTDE arm included) at the paper's 1M steps (9,000 env steps/s for 3 seeds: about 6 min each)
   # and the area-coverage runs (measured rates for 3 seeds: 5x5 fixed 106,850 env steps/s, 12x12
   # 27,200, randomised raw 49,600, randomised egocentric tile-mlp 6,800): the fixed maps at the paper's
   # 1,000 updates of 5,000 steps, the randomised maps at 500; 3 seeds. Left to a faster machine: the
   # network kinds (the graph networks train at 140 env steps/s here, about 10 h per 1M-step run of 5
-  # seeds) and the CTDE arm.
+  # seeds).
   cpu:
     description: >-
-      simple_spread's MLP frames x control runs at 1M steps and area coverage (fixed 5x5 and 12x12
-      maps, 1,000 updates; randomised maps, 500), 3 seeds; no network kinds, no CTDE arm; about
-      75 min on a 2-core CPU beside another study
+      simple_spread's MLP frames x control runs (CTDE included) at 1M steps and area coverage (fixed
+      5x5 and 12x12 maps, 1,000 updates; randomised maps, 500), 3 seeds; no network kinds; about 90
+      min on a 2-core CPU beside another study
     seeds: 3
     only: [spread-mlp-dec-abs, spread-mlp-dec-rel, spread-mlp-cen-abs, spread-mlp-cen-rel,
-           coverage, coverage-12x12, coverage-random]
+           spread-mlp-ctde-abs, spread-mlp-ctde-rel, coverage, coverage-12x12, coverage-random]
     tasks:
       spread: [train.total_steps=1000000]
       coverage-random: [train.total_updates=500]
@@ -168,6 +168,10 @@ report:
       checks:
         - {below: [spread, MLP dec abs], than: [spread, MLP cen abs], metric: final_return}
         - {below: [spread, MLP dec rel], than: [spread, MLP cen rel], metric: final_return}
+    - claim: "Under the other reading of centralised (CTDE: decentralised actors, a critic on the global state), centralised outperforms decentralised under both frames (6.2)"
+      checks:
+        - {below: [spread, MLP dec abs], than: [spread, MLP CTDE abs], metric: final_return}
+        - {below: [spread, MLP dec rel], than: [spread, MLP CTDE rel], metric: final_return}
     - claim: "Among decentralised agents, relative coordinates give better reward growth than absolute (area under the curve, 6.2)"
       checks:
         - {below: [spread, MLP dec abs], than: [spread, MLP dec rel], metric: auc}
