@@ -9,10 +9,10 @@ description: >-
   other reading); and the MLP against GNN, EGNN and E2GN2 under decentralised and centralised control.
   Area coverage, 5x5, 3 agents, one fixed map: PPO with 2x64 networks, rollouts of 500 steps in 10
   environments (Appendix A.2), its return, coverage and steps to full coverage (the episode limit
-  for an episode that does not cover the map); in the full budget only, the same on a 12x12 fixed map
+  for an episode that does not cover the map); in the full and cpu budgets only, the same on a 12x12 fixed map
   (map_seed 0 standing in for the paper's unpublished one) and randomised 5x5 maps with the raw map
   observation against the egocentric crop with the learnable cell embedding. Figure 5 is the
-  report's Episodes section: one greedy episode of each fixed-map run as an animation beside its
+  report's Episodes section: one episode of each fixed-map run's best seed (greedy on 5x5, sampled on 12x12) as an animation beside its
   trajectories (paths over the covered tiles) and the tiles tinted by the agent first on each (the
   12x12 division of labour). The randomised maps train on a pool of 100 maps and evaluate on 100
   others held out (env.options.map_pool, train.eval_options: heldout_maps), coverage on unseen maps.
