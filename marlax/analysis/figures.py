@@ -118,7 +118,7 @@ def save_figure(fig: Any, path: pathlib.Path) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp)
+    fig.savefig(tmp, bbox_inches="tight")  # legends placed below their axes stay on the canvas
     plt.close(fig)
     tmp.replace(path)
 
