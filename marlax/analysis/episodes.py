@@ -40,8 +40,8 @@ def _seed_index(spec: dict[str, Any], run: m.RunData, seeds: int) -> tuple[int, 
     finals = m.per_seed(run, "final_return")
     if not finals:
         raise MarlaxError("seed best needs the run's final evaluation, which eval.csv lacks")
-    ranked = sorted(range(seeds), key=lambda i: -finals.get(i, -float("inf")))
-    return ranked[0], f", the best final evaluation return of {seeds} seeds"
+    best = max(range(seeds), key=lambda i: finals.get(i, -float("inf")))  # max keeps the first on a tie
+    return best, f", the best final evaluation return of {seeds} seeds"
 
 
 def trajectory_figure(env: Any, states: list[Any], path: Any, title: str) -> bool:

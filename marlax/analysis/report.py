@@ -104,10 +104,14 @@ class Report:
 
     # -- tables ---------------------------------------------------------------------------------
 
+    def chosen_tasks(self, only: Sequence[str] = ()) -> list[str]:
+        """The study's tasks in order, those in ``only`` alone when it is not empty."""
+        return [t for t in self.tasks if not only or t in only]
+
     def rows(self, metrics: Sequence[str], only: Sequence[str] = ()) -> list[tables.Row]:
         """One row per finished run of the tasks in ``only`` (empty: every task), then the
         normalised aggregate over those tasks."""
-        chosen = [t for t in self.tasks if not only or t in only]
+        chosen = self.chosen_tasks(only)
         out = []
         for task in chosen:
             title = self.tasks[task]
@@ -173,7 +177,7 @@ class Report:
             legend = tables.LEGEND
             if len(ranked) < len(have):
                 legend += " World metrics are not ranked: whether more is better depends on the metric."
-            if len([t for t in self.tasks if not only or t in only]) > 1:
+            if len(self.chosen_tasks(only)) > 1:
                 legend += (
                     f" *{AGGREGATE}*: each task's scores mapped to 0 = uniform random policy, 1 = the task's"
                     " best mean, bootstrap stratified by task."
