@@ -37,8 +37,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from marlax.envs.core import make
-    from marlax.experiment import runner
-    from marlax.sharing import seps
+    from marlax.experiment import runner, seps
 
     names = common.parse_names(args.presets) if args.presets else presets()
     start_load = common.load_average()

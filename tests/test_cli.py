@@ -25,6 +25,13 @@ def test_envs_and_presets_list(capsys):
     assert code == 0 and "num_agents" in out
 
 
+def test_envs_options_show_what_each_option_means(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")  # one table row per option
+    code, out, _ = run_cli(capsys, "envs", "--options", "lbf-v0")
+    row = next(line for line in out.splitlines() if " sight " in line)
+    assert code == 0 and "view radius in cells; 0 means the whole grid" in row and "description" in out
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -45,8 +45,7 @@ from marlax.algos.base import Placement, scan_updates
 from marlax.envs.core import Box, Entities, MultiAgentEnv
 from marlax.envs.wrappers import EpisodeStats, VecEnv
 from marlax.fields import check, doc
-from marlax.networks.policy import Policy
-from marlax.policy import from_config
+from marlax.networks.policy import Policy, from_config
 from marlax.registry import LEARNERS
 
 

@@ -44,8 +44,7 @@ from marlax.envs.core import MultiAgentEnv
 from marlax.envs.wrappers import EpisodeStats, VecEnv
 from marlax.errors import MarlaxError
 from marlax.fields import check, doc
-from marlax.networks.policy import Policy, PolicyOutput, masked_logits
-from marlax.policy import from_config
+from marlax.networks.policy import Policy, PolicyOutput, from_config, masked_logits
 from marlax.registry import LEARNERS
 
 

@@ -50,8 +50,7 @@ from marlax.envs.core import MultiAgentEnv
 from marlax.errors import MarlaxError
 from marlax.fields import check, doc
 from marlax.networks.linear import LinearNetwork
-from marlax.networks.policy import Policy
-from marlax.policy import from_config
+from marlax.networks.policy import Policy, from_config
 
 
 @dataclasses.dataclass(frozen=True)

@@ -58,8 +58,7 @@ from marlax.envs.core import Box, MultiAgentEnv
 from marlax.envs.wrappers import EpisodeStats, VecEnv
 from marlax.fields import check, doc
 from marlax.networks.base import NetworkInputs
-from marlax.networks.policy import Policy, PolicyOutput, masked_logits
-from marlax.policy import from_config
+from marlax.networks.policy import Policy, PolicyOutput, from_config, masked_logits
 from marlax.registry import LEARNERS, NETWORKS
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0

@@ -49,7 +49,7 @@ from marlax.algos.base import Placement, checkpointed, resumed, scan_updates
 from marlax.envs.core import Entities, MultiAgentEnv
 from marlax.envs.scripted import TeamView, check_members, reorder, script
 from marlax.errors import MarlaxError
-from marlax.fields import check, doc
+from marlax.fields import apply, check, doc
 from marlax.registry import LEARNERS
 
 TEAM_KEYS = ("name", "agents", "type", "script", "algo", "network", "sharing")
@@ -82,8 +82,6 @@ class TeamSpec:
 
 def parse_team(index: int, raw: Any) -> TeamSpec:
     """``algo.teams[index]`` as a :class:`TeamSpec`; a one-line error names what is wrong."""
-    from marlax.experiment.config import apply
-
     where = f"algo.teams[{index}]"
     if not isinstance(raw, Mapping):
         raise MarlaxError(f"{where} must be a mapping with agents or type, and script or algo; got {raw!r}")
@@ -193,8 +191,6 @@ class TeamsConfig:
 def team_config(config: Any, spec: TeamSpec) -> Any:
     """The experiment config team ``spec`` trains with: its algo section, its network and sharing
     overrides, and the run's length in updates (one team update per update of the teams)."""
-    from marlax.experiment.config import apply
-
     train = dataclasses.replace(
         config.train, total_steps=None, total_updates=config.num_updates, chunk_updates=1, eval_every=0
     )
@@ -237,7 +233,7 @@ class TeamPolicy:
 
     @classmethod
     def build(cls, config: Any, env: MultiAgentEnv) -> TeamPolicy:
-        from marlax.policy import from_config
+        from marlax.networks.policy import from_config
 
         specs = config.algo.specs
         teams = []

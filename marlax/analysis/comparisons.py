@@ -42,7 +42,7 @@ def _spec(report: Any, key: str) -> Any:
 
 
 def _slug(text: str) -> str:
-    from marlax.studies.grid import slug
+    from marlax.experiment.rundir import slug
 
     return slug(text)
 

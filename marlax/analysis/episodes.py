@@ -25,7 +25,7 @@ from marlax.errors import MarlaxError
 
 
 def _file_stem(spec: dict[str, Any]) -> str:
-    from marlax.studies.grid import slug
+    from marlax.experiment.rundir import slug
 
     mode = {True: "greedy", False: "sample", None: "run-mode"}[spec.get("greedy")]
     return slug(f"{spec['task']}-{spec['method']}-seed{spec.get('seed', 0)}-{mode}")

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import trapezoid
 
+from marlax.envs.core import METRIC_KINDS, metric_kinds
 from marlax.errors import MarlaxError
 from marlax.experiment.rundir import EVAL, METRICS, SUMMARY, RunDir, float_rows
 
@@ -54,11 +55,34 @@ def check_metric(name: str) -> None:
     raise MarlaxError(f"unknown report metric {name!r}; allowed: {', '.join(BASE_METRICS)}, world, world:KEY")
 
 
-def metric_title(name: str) -> str:
-    """A column title for metric ``name``."""
+# Metrics of a baseline rather than of a method: shown beside the methods' but never ranked.
+BASELINES = ("random_return",)
+
+
+def metric_title(name: str, kinds: Mapping[str, str] | None = None) -> str:
+    """A column title for metric ``name``; a world metric says its kind (``kinds``: ``{key: kind}``,
+    :data:`marlax.envs.core.METRIC_KINDS`; a key not in it is a per-step mean)."""
     if name.startswith("world:"):
-        return f"final {name[6:].replace('_', ' ')}"
+        key = name[6:]
+        kind = METRIC_KINDS[(kinds or {}).get(key, "mean")]
+        return f"final {key.replace('_', ' ')} ({kind})"
     return BASE_METRICS[name]
+
+
+def world_kinds(runs: Sequence[RunData]) -> dict[str, str]:
+    """``{world metric: kind}`` of the worlds the runs trained in (their ``env.id``)."""
+    out: dict[str, str] = {}
+    for run in runs:
+        env_id = (run.config.get("env") or {}).get("id")
+        if not isinstance(env_id, str):
+            continue
+        try:
+            kinds = metric_kinds(env_id)
+        except (MarlaxError, ImportError):  # a world this installation cannot import
+            continue
+        for key, kind in kinds.items():
+            out.setdefault(key, kind)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +237,7 @@ def eval_curve(run: RunData) -> tuple[np.ndarray, np.ndarray]:
 
 def train_curve(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     """``(env_steps [U], episode returns [S, U])`` of training (metrics.csv), NaN where none ended."""
-    from marlax.analysis.plots import seed_curves
+    from marlax.experiment.plots import seed_curves
 
     if not run.metrics:
         return np.zeros(0), np.zeros((0, 0))

@@ -81,7 +81,7 @@ class Report:
     """The data behind one report: the record, the parsed runs and their states."""
 
     def __init__(self, path: pathlib.Path):
-        from marlax.studies.layout import StudyDir
+        from marlax.experiment.studydir import StudyDir
 
         self.path = path
         self.directory = StudyDir(path)
@@ -170,13 +170,20 @@ class Report:
             if not have:
                 out.append("No finished run has these metrics yet.")
                 continue
-            titles = {x: m.metric_title(x) for x in have}
-            ranked = {x for x in have if not x.startswith("world:")}
+            kinds = m.world_kinds(finished)
+            titles = {x: m.metric_title(x, kinds) for x in have}
+            ranked = {x for x in have if not x.startswith("world:") and x not in m.BASELINES}
             only = spec.get("tasks") or ()
             out.append(tables.markdown(self.rows(have, only), have, titles, ranked=ranked))
             legend = tables.LEGEND
-            if len(ranked) < len(have):
-                legend += " World metrics are not ranked: whether more is better depends on the metric."
+            if any(x.startswith("world:") for x in have):
+                legend += (
+                    " World metrics are not ranked: whether more is better depends on the metric. Each"
+                    " says its kind: a rate per episode (the fraction of episodes in which the event"
+                    " happened), a total per episode, or a per-step mean."
+                )
+            if any(x in m.BASELINES for x in have):
+                legend += " The uniform random policy is a baseline, not a method: its column is not ranked."
             if len(self.chosen_tasks(only)) > 1:
                 legend += (
                     f" *{AGGREGATE}*: each task's scores mapped to 0 = uniform random policy, 1 = the task's"
@@ -185,13 +192,13 @@ class Report:
             out.append(legend)
             for x in lacking:
                 why = "no periodic evaluations in these runs" if x == "auc" else "not in these runs"
-                out.append(f"- {m.metric_title(x)}: {why}.")
+                out.append(f"- {m.metric_title(x, kinds)}: {why}.")
         return out
 
     # -- figures --------------------------------------------------------------------------------
 
     def figure_sections(self) -> list[str]:
-        from marlax.studies.grid import slug
+        from marlax.experiment.rundir import slug
 
         out = []
         want_eval = self.record.get("report", {}).get("curves", "eval") == "eval"
@@ -231,7 +238,7 @@ class Report:
     def block_sections(self) -> list[str]:
         """The ``report.blocks`` metric per block of updates: a table and an error-bar figure per
         task, and the methods ordered by their last block's mean."""
-        from marlax.studies.grid import slug
+        from marlax.experiment.rundir import slug
 
         spec = self.record.get("report", {}).get("blocks")
         if not spec:

@@ -25,7 +25,7 @@ LINESTYLES = ("-", "--", ":", "-.")
 def column_curve(run: m.RunData, column: str) -> tuple[np.ndarray, np.ndarray] | None:
     """``(env_steps [U], values [S, U])`` of ``column`` in the run's ``metrics.csv``, or None when
     the run did not log it (absent, or NaN in every row)."""
-    from marlax.analysis.plots import seed_curves
+    from marlax.experiment.plots import seed_curves
 
     rows = [r for r in run.metrics if column in r]
     if not rows or not any(math.isfinite(r[column]) for r in rows):
@@ -42,7 +42,7 @@ def _ylabel(columns: list[str]) -> str:
 def sections(report: Any) -> list[str]:
     """Markdown blocks of every ``report.training`` entry, figures written to the report's
     ``figures/`` (``training-ENTRY-TASK.png``)."""
-    from marlax.studies.grid import slug
+    from marlax.experiment.rundir import slug
 
     out = []
     specs = (report.record.get("report") or {}).get("training") or []

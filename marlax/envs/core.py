@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
-import types
+import re
 import typing
 from collections.abc import Mapping
 from typing import Any
@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlax.errors import MarlaxError, suggest
+from marlax.fields import coerce
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,10 +157,22 @@ class EnvState:
     step: jax.Array
 
 
+METRIC_KINDS = {
+    "rate": "rate per episode",
+    "total": "total per episode",
+    "mean": "per-step mean",
+}
+"""How evaluation reduces a scalar ``info`` metric over an episode: ``rate``, an event (1 when it
+fired at any step, so its mean over episodes is the fraction of episodes in which it did);
+``total``, summed over the episode's steps; ``mean``, averaged over them (the default)."""
+
+
 class MultiAgentEnv:
     """Base class of all environments (see module docstring for the contract)."""
 
     spec: EnvSpec
+    metric_kinds: Mapping[str, str] = {}
+    """``{info metric: kind}`` (:data:`METRIC_KINDS`); a metric not listed is a per-step mean."""
 
     def reset(self, key: jax.Array) -> tuple[jax.Array, Any]:
         """Start an episode: ``(obs [N, D], state)``."""
@@ -207,19 +220,67 @@ class _Entry:
     entry: str
     defaults: Mapping[str, Any]
     description: str
+    metric_kinds: Mapping[str, str] = dataclasses.field(default_factory=dict)
 
 
 _REGISTRY: dict[str, _Entry] = {}
 
 
-def register(env_id: str, entry: str, description: str = "", **defaults: Any) -> None:
-    """Register ``env_id`` as the lazily imported ``"module:Class"`` with default options."""
-    _REGISTRY[env_id] = _Entry(entry, dict(defaults), description)
+def register(
+    env_id: str,
+    entry: str,
+    description: str = "",
+    metric_kinds: Mapping[str, str] | None = None,
+    **defaults: Any,
+) -> None:
+    """Register ``env_id`` as the lazily imported ``"module:Class"`` with default options.
+
+    ``metric_kinds`` adds to (or replaces) the class's :attr:`MultiAgentEnv.metric_kinds` for this id.
+    """
+    unknown = sorted(set((metric_kinds or {}).values()) - set(METRIC_KINDS))
+    if unknown:
+        raise MarlaxError(f"{env_id}: unknown metric kind {unknown[0]!r}; allowed: {', '.join(METRIC_KINDS)}")
+    _REGISTRY[env_id] = _Entry(entry, dict(defaults), description, dict(metric_kinds or {}))
+
+
+def metric_kinds(env_id: str) -> dict[str, str]:
+    """``{metric: kind}`` (:data:`METRIC_KINDS`) of what evaluation reports for ``env_id``'s worlds: its
+    ``info`` metrics as declared, and its ``episode_rates`` indicators (rates per episode)."""
+    cls = env_class(env_id)
+    rates = {name: "rate" for name in getattr(cls, "episode_rates", {})}
+    return {**cls.metric_kinds, **_REGISTRY[env_id].metric_kinds, **rates}
+
+
+_FAMILIES: dict[str, str] = {}  # id prefix -> "module:function" that registers the family's ids
+_FAMILIES_LOADED: set[str] = set()
+
+
+def register_family(prefix: str, hook: str) -> None:
+    """Let the ids starting with ``prefix`` be registered by ``hook``, a lazily imported
+    ``"module:function"`` that calls :func:`register` for each of them.
+
+    The registry calls the hook the first time an id with the prefix is looked up or every id
+    is listed (:func:`registered`), so a family of optional worlds (JaxMARL's, in
+    ``marlax.interop``) joins the registry without ``envs`` importing the package that
+    defines it.
+    """
+    _FAMILIES[prefix] = hook
+
+
+def _load_families(env_id: str | None = None) -> None:
+    """Call the hooks of the families ``env_id`` may belong to (all of them for ``None``)."""
+    for prefix, hook in list(_FAMILIES.items()):
+        if prefix in _FAMILIES_LOADED or (env_id is not None and not env_id.startswith(prefix)):
+            continue
+        _FAMILIES_LOADED.add(prefix)
+        module, name = hook.split(":")
+        getattr(importlib.import_module(module), name)()
 
 
 def registered() -> dict[str, str]:
     """``{env_id: description}`` of every registered environment."""
     _load_builtin()
+    _load_families()
     return {k: v.description for k, v in sorted(_REGISTRY.items())}
 
 
@@ -227,6 +288,9 @@ def env_class(env_id: str) -> type[MultiAgentEnv]:
     """The class behind ``env_id`` (imported on first use)."""
     _load_builtin()
     if env_id not in _REGISTRY:
+        _load_families(env_id)
+    if env_id not in _REGISTRY:
+        _load_families()  # every id, for the close matches
         raise MarlaxError(f"unknown environment {env_id!r}{suggest(env_id, _REGISTRY)}; see `marlax envs`")
     module, name = _REGISTRY[env_id].entry.split(":")
     return getattr(importlib.import_module(module), name)
@@ -245,6 +309,42 @@ def env_options(env_id: str) -> dict[str, inspect.Parameter]:
         for k, p in params.items()
         if k != "self" and p.kind in kinds
     }
+
+
+_ARG_SECTION = re.compile(r"^(?:Args|Options):[ \t]*\n((?:[ \t]+\S.*\n?|[ \t]*\n)*)", re.M)
+_ARG_LINE = re.compile(r"^[ \t]+(\w+)(?: \([^)]*\))?:[ \t]*(.*)$")
+
+
+def option_docs(env_id: str) -> dict[str, str]:
+    """``{option: one-line description}`` of ``env_id``'s options, from the world's own docs.
+
+    A world documents its options in an ``Args:`` (or ``Options:``) section of its constructor's
+    docstring, or of its class docstring, one ``name: text`` entry per option (Google style;
+    continuation lines are indented further, and joined). Base classes are read too, the most
+    derived first. Options without an entry are missing from the result.
+    """
+    out: dict[str, str] = {}
+    for klass in env_class(env_id).__mro__:
+        init = klass.__dict__.get("__init__")
+        for text in (getattr(init, "__doc__", None), klass.__dict__.get("__doc__")):
+            for name, entry in _arg_entries(inspect.cleandoc(text or "")).items():
+                out.setdefault(name, entry)
+    return out
+
+
+def _arg_entries(text: str) -> dict[str, str]:
+    entries: dict[str, list[str]] = {}
+    for section in _ARG_SECTION.finditer(text):
+        lines = section.group(1).splitlines()
+        indent = min((len(x) - len(x.lstrip()) for x in lines if x.strip()), default=0)
+        current = None
+        for line in lines:
+            match = _ARG_LINE.match(line)
+            if match and len(line) - len(line.lstrip()) == indent:
+                current = entries.setdefault(match.group(1), [match.group(2)])
+            elif current is not None and line.strip():
+                current.append(line.strip())
+    return {name: " ".join(words).rstrip(".") for name, words in entries.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -308,67 +408,12 @@ def make(env_id: str, **options: Any) -> MultiAgentEnv:
         if mine:
             merged = module.prepare(cls, merged, mine)
     env = cls(**merged)
+    if _REGISTRY[env_id].metric_kinds:
+        env.metric_kinds = {**cls.metric_kinds, **_REGISTRY[env_id].metric_kinds}
     for module, mine in zip(modules, chosen, strict=True):
         if mine:
             env = module.wrap(env, mine)
     return env
-
-
-def coerce(value: Any, annotation: Any, what: str) -> Any:
-    """Convert ``value`` to ``annotation`` (int, float, bool, str, tuples, unions, literals).
-
-    Raises :class:`MarlaxError` naming ``what`` when the value does not fit.
-    """
-    if annotation is Any or annotation is inspect.Parameter.empty:
-        return value
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return coerce(value, arg, what)
-            except MarlaxError:
-                continue
-        raise MarlaxError(f"{what}: {value!r} is not a valid {_type_name(annotation)}")
-    if origin is typing.Literal:
-        if value not in args:
-            raise MarlaxError(f"{what}: {value!r} is not one of {', '.join(map(repr, args))}")
-        return value
-    if origin in (tuple, list) or annotation in (tuple, list):
-        if isinstance(value, str) or not isinstance(value, (list, tuple)):
-            raise MarlaxError(f"{what}: expected a list, got {value!r}")
-        if args and len(args) == 2 and args[1] is Ellipsis:
-            return tuple(coerce(v, args[0], what) for v in value)
-        if args:
-            if len(args) != len(value):
-                raise MarlaxError(f"{what}: expected {len(args)} values, got {len(value)}")
-            return tuple(coerce(v, a, what) for v, a in zip(value, args, strict=True))
-        return tuple(value)
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        raise MarlaxError(f"{what}: expected true or false, got {value!r}")
-    if annotation is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise MarlaxError(f"{what}: expected an integer, got {value!r}")
-        return value
-    if annotation is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise MarlaxError(f"{what}: expected a number, got {value!r}")
-        return float(value)
-    if annotation is str:
-        if not isinstance(value, str):
-            raise MarlaxError(f"{what}: expected a string, got {value!r}")
-        return value
-    return value
-
-
-def _type_name(annotation: Any) -> str:
-    return getattr(annotation, "__name__", str(annotation).replace("typing.", ""))
 
 
 _BUILTIN_LOADED = False

@@ -4,7 +4,11 @@ Importing this module imports no environment code; ``marlax.make`` imports a
 world's module the first time it is built.
 """
 
-from marlax.envs.core import register, register_wrappers
+from marlax.envs.core import register, register_family, register_wrappers
+
+# The two-robot worlds' info metrics, declared with their ids (envs.core.METRIC_KINDS): reaching both
+# goals and colliding are events of an episode, reported as the fraction of episodes they happen in.
+BASE_GOAL_METRICS = {"success": "rate", "collision": "rate", "agent_distance": "mean"}
 
 register(
     "simple_spread-v3",
@@ -48,11 +52,13 @@ register(
     "base_goal-v0",
     "marlax.envs.grid.base_goal:BaseGoal",
     "Two robots move from bases to goals on a 30x30 grid without colliding (MAAC robots paper)",
+    metric_kinds=BASE_GOAL_METRICS,
 )
 register(
     "base_goal_continuous-v0",
     "marlax.envs.grid.base_goal:BaseGoalContinuous",
     "Two robots, bases and landmarks in a 400x400 px arena; outbound or return task (MAAC robots paper)",
+    metric_kinds=BASE_GOAL_METRICS,
 )
 register(
     "rware-v0",
@@ -78,7 +84,7 @@ register_wrappers("marlax.envs.observations")
 register_wrappers("marlax.envs.shaping")
 register_wrappers("marlax.envs.scripted")
 
-# JaxMARL's worlds (SMAX maps, MPE): registered always; building one needs the `jaxmarl` extra.
-from marlax.interop.jaxmarl import register_worlds as register_jaxmarl_worlds  # noqa: E402
-
-register_jaxmarl_worlds()
+# JaxMARL's worlds (SMAX maps, MPE): their ids are listed always (the adapter module, not JaxMARL, is
+# imported when an id of the family is first looked up or all ids are listed); building one needs
+# the `jaxmarl` extra. The adapter lives in `marlax.interop`, above `envs`, so it is named, not imported.
+register_family("jaxmarl/", "marlax.interop.jaxmarl:register_worlds")

@@ -16,9 +16,8 @@ from typing import Any
 
 import yaml
 
-from marlax.envs.core import coerce
-from marlax.errors import MarlaxError, suggest
-from marlax.fields import check, doc
+from marlax.errors import MarlaxError
+from marlax.fields import apply, check, doc
 from marlax.registry import LEARNERS, NETWORKS, Registry
 from marlax.sharing.seps import SePSConfig
 
@@ -205,63 +204,6 @@ def to_dict(config: Any) -> dict[str, Any]:
         return value
 
     return plain(config)
-
-
-def apply(config: Any, updates: Mapping[str, Any], where: str = "") -> Any:
-    """A copy of ``config`` with nested ``updates`` applied and validated."""
-    cls = type(config)
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    changes = {}
-    for key, value in updates.items():
-        dotted = f"{where}{key}"
-        if key not in names:
-            raise MarlaxError(
-                f"unknown config key {dotted!r}{suggest(key, names)}; allowed: {', '.join(names)}"
-            )
-        current = getattr(config, key)
-        registry = _registry_of(cls, key)
-        if registry is not None and isinstance(value, Mapping):
-            current = _switch_entry(registry, current, value, dotted)
-        if dataclasses.is_dataclass(current):
-            if not isinstance(value, Mapping):
-                raise MarlaxError(f"{dotted} is a section; set its fields, e.g. {dotted}.{names[0]}=...")
-            changes[key] = apply(current, value, dotted + ".")
-        elif key == "options" and isinstance(current, Mapping):
-            if not isinstance(value, Mapping):
-                raise MarlaxError(f"{dotted} must be a mapping of option names to values")
-            changes[key] = {**current, **value}
-        else:
-            changes[key] = coerce(value, hints[key], dotted)
-    return dataclasses.replace(config, **changes)
-
-
-def _registry_of(cls: type, key: str) -> Registry | None:
-    for f in dataclasses.fields(cls):
-        if f.name == key:
-            return f.metadata.get("registry")
-    return None
-
-
-def _switch_entry(registry: Registry, current: Any, value: Mapping[str, Any], where: str) -> Any:
-    """The section to apply ``value`` to: ``current``, or the defaults of the entry ``value`` names
-    (its discriminator field) when that differs from ``current``'s; a field that the chosen entry
-    does not have is then an error naming the entry and its fields."""
-    field = registry.key.rsplit(".", 1)[-1]
-    name = value.get(field, getattr(current, field))
-    if not isinstance(name, str):
-        raise MarlaxError(f"{where}.{field} must be a name, got {name!r}")
-    entry = registry.get(name)
-    if type(current) is not entry.config:
-        current = entry.config()
-    names = [f.name for f in dataclasses.fields(entry.config)]
-    for key in value:
-        if key not in names:
-            raise MarlaxError(
-                f"{where}.{key} does not belong to {registry.key}={name}{suggest(key, names)}; "
-                f"its fields: {', '.join(names)}"
-            )
-    return current
 
 
 def split_setting(text: str, label: str, form: str) -> tuple[str, str]:

@@ -26,9 +26,10 @@ def episodes(
     ``"sample"``, ``"greedy"`` or ``"random"``.
 
     Returns ``{"return": [B] summed over agents, "agent_return": [B, N],
-    "length": [B]}`` plus the mean over each episode's steps of every scalar
-    metric the environment reports in ``info``, and the world's per-episode
-    indicators (``env.unwrapped.episode_rates``).
+    "length": [B]}`` plus every scalar metric the environment reports in ``info``,
+    reduced over each episode by its kind (``env.unwrapped.metric_kinds``: 1 if an
+    event fired at any step, the sum over steps, or the per-step mean, the default),
+    and the world's per-episode indicators (``env.unwrapped.episode_rates``).
     """
     horizon = env.spec.episode_limit or DEFAULT_HORIZON
     space = env.spec.action_spaces[0]
@@ -67,7 +68,15 @@ def episodes(
         init = (obs, state, policy.initial_carry(), jnp.ones(()), returns, jnp.zeros(()))
         (_, _, _, _, ret, length), scalars = jax.lax.scan(body, init, jax.random.split(key, horizon))
         out = {"return": ret.sum(), "agent_return": ret, "length": length}
-        out.update({k: v.sum() / jnp.maximum(length, 1.0) for k, v in scalars.items()})
+        kinds = getattr(env.unwrapped, "metric_kinds", {})
+        for k, v in scalars.items():  # [T] each: reduced by the metric's kind (envs.core.METRIC_KINDS)
+            kind = kinds.get(k, "mean")
+            if kind == "rate":
+                out[k] = (v.sum() > 0).astype(jnp.float32)
+            elif kind == "total":
+                out[k] = v.sum()
+            else:
+                out[k] = v.sum() / jnp.maximum(length, 1.0)
         # Per-episode indicators a world defines from a per-step one (``episode_rates``: name ->
         # (metric, rule)): 1 when the metric held in more than half of the episode's steps
         # (``majority``) or in any of them (``any``); their mean over episodes is a rate of episodes

@@ -14,6 +14,7 @@ import io
 import json
 import os
 import pathlib
+import re
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -134,3 +135,9 @@ class RunDir:
 def float_rows(rows: Iterable[Mapping[str, str]]) -> list[dict[str, float]]:
     """Parse every value of string rows as float."""
     return [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()} for row in rows]
+
+
+def slug(text: str) -> str:
+    """A folder-safe label: lower case, runs of other characters become one ``-``."""
+    out = re.sub(r"[^a-z0-9.+]+", "-", text.lower()).strip("-")
+    return out.replace("+", "plus") or "run"

@@ -391,16 +391,17 @@ def sharing_stage(
 ) -> tuple[int, ...] | None:
     """The groups of ``sharing.scheme=seps`` (None for every other scheme): from the run's
     ``seps.json`` when it has one (a resumed run does not pre-train again), else from the
-    pre-training stage (:func:`marlax.sharing.seps.stage`, all seeds in one program), whose
+    pre-training stage (:func:`marlax.experiment.seps.stage`, all seeds in one program), whose
     record is written atomically before the learner is built."""
     if config.sharing.scheme != "seps":
         return None
+    from marlax.experiment.seps import stage
     from marlax.sharing import seps
 
     env = make(config.env.id, **config.env.options)
     record = run.read_json(seps.RESULT)
     if not record:
-        record = seps.stage(config, env, log)
+        record = stage(config, env, log)
         run.write_json(seps.RESULT, record)
     return seps.groups_of(record, env.spec.num_agents)
 
@@ -631,7 +632,7 @@ def eval_rows(
 def finish(config, run, preset, learner, state, rows, evals, log, board=None) -> dict[str, Any]:
     """Evaluate the trained policy against uniform random actions; write eval.csv, plot, summary
     (and the final evaluation to TensorBoard when ``board`` is given)."""
-    from marlax.analysis.plots import learning_curve
+    from marlax.experiment.plots import learning_curve
 
     mode, _ = final_modes(config)
     results = {

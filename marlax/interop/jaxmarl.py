@@ -412,6 +412,7 @@ class SMAXWorld(JaxMARLWorld):
 
     # Per-episode indicators evaluation derives from per-step info (marlax.experiment.evaluate).
     episode_rates = {"win_rate": ("battle_won", "any")}
+    metric_kinds = {"battle_won": "rate"}  # an event (envs.core.METRIC_KINDS)
 
     def __init__(
         self,

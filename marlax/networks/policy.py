@@ -30,11 +30,12 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlax.envs.core import Entities, MultiAgentEnv
+from marlax.envs.core import make as make_env
 from marlax.envs.wrappers import append_agent_id
 from marlax.errors import MarlaxError
 from marlax.networks.base import Network, NetworkInputs
 from marlax.registry import NETWORKS
-from marlax.sharing.assignment import Assignment
+from marlax.sharing.assignment import Assignment, resolve
 
 Params = Any
 MASKED_LOGIT = -1e9
@@ -289,6 +290,63 @@ def build(env: MultiAgentEnv, network: Any, assignment: Assignment, centralised:
     if check is not None:
         check(assignment)
     return Policy(net, assignment, spec.action_dim, not spec.discrete, centralised)
+
+
+CRITICS = ("independent", "centralised")
+
+
+def make(
+    env: MultiAgentEnv | str,
+    network: str = "mlp",
+    sharing: str | list[int] | Assignment = "full",
+    critic: str = "independent",
+    **options: Any,
+) -> Policy:
+    """A policy for ``env`` (a world, or a registered id) with the network kind ``network`` (its
+    section's fields as ``options``, e.g. ``actor_hidden=(32,)``), a sharing scheme and a critic
+    (``independent``: each agent's observation; ``centralised``: the global state).
+
+    Public as :func:`marlax.policy.make`."""
+    if isinstance(env, str):
+        env = make_env(env)
+    if critic not in CRITICS:
+        raise MarlaxError(f"unknown critic {critic!r}; allowed: {', '.join(CRITICS)}")
+    entry = NETWORKS.get(network)
+    names = {f.name for f in dataclasses.fields(entry.config)} - {"kind"}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise MarlaxError(
+            f"network {network!r} has no option {unknown[0]!r}; its options: {', '.join(sorted(names))}"
+        )
+    section = entry.config(**options)
+    assignment = sharing if isinstance(sharing, Assignment) else resolve(sharing, env.spec)
+    return build(env, section, assignment, centralised=critic == "centralised")
+
+
+def from_config(
+    config: Any, env: MultiAgentEnv | None = None, assignment: Assignment | None = None
+) -> tuple[Policy, MultiAgentEnv]:
+    """The policy an experiment config trains (and its world, built unless given); public as
+    :func:`marlax.policy.from_config`.
+
+    ``config`` is read for its ``env``, ``network``, ``sharing`` and ``algo`` sections only.
+    ``assignment`` overrides ``sharing.scheme``; ``sharing.scheme=seps`` needs it (the groups
+    its pre-training stage found: the runner passes them, :func:`marlax.policy.load` reads
+    ``seps.json``).
+    """
+    env = env or make_env(config.env.id, **config.env.options)
+    if assignment is None:
+        assignment = resolve(config.sharing.scheme, env.spec)
+    elif len(assignment.groups) != env.spec.num_agents:
+        raise MarlaxError(
+            f"the assignment has {len(assignment.groups)} agents, the environment {env.spec.num_agents}"
+        )
+    centralised = getattr(config.algo, "critic", "independent") == "centralised"
+    policy = build(env, config.network, assignment, centralised=centralised)
+    # A learner whose policy acts through another head (SAC's tanh-squashed Gaussian, IQL's
+    # epsilon-greedy Q-values) adapts it here, so a loaded run acts as it trained.
+    adapt = getattr(config.algo, "adapt_policy", None)
+    return (policy if adapt is None else adapt(policy, env, config)), env
 
 
 @dataclasses.dataclass(frozen=True)

@@ -58,7 +58,7 @@ def resolve(scheme: str | Sequence[int], spec: EnvSpec) -> Assignment:
         if scheme == "seps":
             raise MarlaxError(
                 "sharing.scheme=seps takes its groups from the pre-training stage: train a run "
-                "(its seps.json), call marlax.sharing.seps.pretrain_and_cluster, or pass the groups"
+                "(its seps.json), call marlax.experiment.seps.pretrain_and_cluster, or pass the groups"
             )
         raise MarlaxError(
             f"unknown sharing scheme {scheme!r}{suggest(scheme, SCHEMES)}; "

@@ -18,7 +18,7 @@ import statistics
 from collections.abc import Sequence
 
 from marlax.experiment.rundir import METRICS
-from marlax.studies.layout import StudyDir
+from marlax.experiment.studydir import StudyDir
 from marlax.studies.plan import Planned
 from marlax.studies.spec import Reference
 

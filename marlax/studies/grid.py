@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import itertools
 import json
-import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 from marlax.errors import MarlaxError
 from marlax.experiment.config import split_setting
+from marlax.experiment.rundir import slug
 
 
 def split_values(text: str) -> list[str]:
@@ -68,7 +68,4 @@ def overrides(combo: Sequence[tuple[str, str]]) -> list[str]:
     return [f"{key}={text}" for key, text in combo]
 
 
-def slug(text: str) -> str:
-    """A folder-safe label: lower case, runs of other characters become one ``-``."""
-    out = re.sub(r"[^a-z0-9.+]+", "-", text.lower()).strip("-")
-    return out.replace("+", "plus") or "run"
+__all__ = ["expand", "overrides", "parse_option", "slug", "split_values", "value_text"]

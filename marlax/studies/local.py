@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from marlax.experiment.studydir import StudyDir
 from marlax.studies.estimate import trained_steps
 from marlax.studies.execute import FINISHED, Outcome, run_job
-from marlax.studies.layout import StudyDir
 from marlax.studies.plan import Planned
 from marlax.studies.progress import StudyProgress
 

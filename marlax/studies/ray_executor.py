@@ -23,9 +23,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from marlax.errors import MarlaxError
+from marlax.experiment.studydir import StudyDir
 from marlax.hostflags import DEVICES_FLAG, usable_cores
 from marlax.studies.execute import FAILED, FINISHED, Outcome, one_line
-from marlax.studies.layout import StudyDir
 from marlax.studies.plan import Job, Planned
 from marlax.studies.progress import StudyProgress
 

@@ -17,9 +17,9 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 from marlax.errors import MarlaxError
+from marlax.experiment.studydir import StudyDir
 from marlax.studies import estimate
 from marlax.studies.execute import FAILED, FINISHED, Outcome
-from marlax.studies.layout import StudyDir
 from marlax.studies.plan import Planned, budget_changes, plan, total_steps
 from marlax.studies.progress import StudyProgress, duration
 from marlax.studies.spec import Study

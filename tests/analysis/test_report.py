@@ -94,11 +94,31 @@ def test_world_metrics_become_columns_and_are_not_ranked(tmp_path):
         metrics=("final_return", "auc", "world"),
     )
     text = report.write(study).read_text()
-    assert "final coverage: mean ± std" in text
+    assert "final coverage (per-step mean): mean ± std" in text  # not a metric the world declares
     assert row(text, "Task A", "M1").split(" | ")[5] == "0.600 ± 0.082"
     assert row(text, "Task A", "M2").split(" | ")[5] == "0.900 ± 0.000"  # best coverage, not bold
     assert "area under the curve / step range: no periodic evaluations in these runs" in text
     assert "(These runs have no periodic evaluations, so the training return is shown.)" in text
+
+
+def test_world_metric_columns_say_their_kind_and_the_random_baseline_is_not_ranked(tmp_path):
+    study = fake_study(
+        tmp_path / "k",
+        {
+            ("a", "M1"): {"final": [1.0, 2.0], "random": -5.0, "world": {"collisions": [3.0, 5.0]}},
+            ("a", "M2"): {"final": [0.0, 0.0], "random": -3.0, "world": {"collisions": [1.0, 1.0]}},
+        },
+        {"a": "Task A"},
+        metrics=("final_return", "random_return", "world"),
+    )
+    text = report.write(study).read_text()
+    # simple_spread-v3 (the fake runs' world) declares collisions a total per episode.
+    assert "final collisions (total per episode): mean ± std" in text
+    assert "a rate per episode (the fraction of episodes in which the event happened)" in text
+    m1, m2 = row(text, "Task A", "M1").split(" | "), row(text, "Task A", "M2").split(" | ")
+    assert m1[3] == "**1.500 ± 0.500**"  # the methods' own return is ranked
+    assert m2[5] == "-3.000 ± 0.000" and "**" not in m1[5] + m2[5]  # the baseline's column is not
+    assert "The uniform random policy is a baseline, not a method" in text
 
 
 def test_a_folder_of_plain_runs_is_reported(tmp_path):

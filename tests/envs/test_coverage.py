@@ -446,7 +446,7 @@ def test_steps_to_cover_is_what_evaluation_reports():
     )
     np.testing.assert_array_equal(out["steps_to_cover"], [6.0, 6.0])
     np.testing.assert_array_equal(out["length"], [6.0, 6.0])
-    assert float(out["success"][0]) == pytest.approx(1 / 6)  # a mean over steps: 1 on the last of 6
+    assert float(out["success"][0]) == 1.0  # an event: the episode covered the map (a rate per episode)
     # Standing still never covers the corridor: the episode limit.
     out = evaluate(jnp.full((6,), cov.STOP))
     np.testing.assert_array_equal(out["steps_to_cover"], [limit, limit])

@@ -69,3 +69,27 @@ def test_options_show_the_registered_defaults():
     assert env_options("simple_tag-v4")["version"].default == 4
     assert env_options("crware-v0")["num_colours"].default == 2
     assert marlax.make("simple_tag-v4").spec.name == "simple_tag-v4"
+
+
+def test_option_docs_come_from_the_worlds_docstrings():
+    from marlax.envs.core import env_options, option_docs
+
+    lbf = option_docs("lbf-v0")
+    assert set(lbf) == set(env_options("lbf-v0"))  # every option of LBF is documented
+    assert lbf["max_food_level"] == "highest food level; 0 means the sum of the three lowest agent levels"
+    bps = option_docs("bps_h-v0")
+    assert bps["permute_obs"].endswith("(BPS-h)") and set(bps) == set(env_options("bps_h-v0"))
+
+
+def test_optional_families_register_through_their_hook_when_first_needed():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, marlax\n"
+        "marlax.make('lbf-v0')\n"
+        "assert 'marlax.interop.jaxmarl' not in sys.modules\n"  # envs never imports interop itself
+        "assert 'jaxmarl/SMAX-3m' in marlax.registered()\n"  # listing every id calls the hook
+        "assert 'jaxmarl' not in sys.modules\n"  # which imports the adapter, not JaxMARL
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

@@ -15,6 +15,7 @@ from marlax.envs.core import make
 from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
 from marlax.experiment import runner
+from marlax.experiment import seps as seps_stage
 from marlax.experiment.rundir import RunDir
 from marlax.sharing import resolve, seps
 from tests.experiment.tiny import tiny
@@ -34,7 +35,7 @@ def config_for(*overrides: str) -> cfg.Config:
 def test_pretraining_recovers_the_colours_for_every_vmapped_seed():
     config = config_for("env.id=bps-v0", "env.options.groups=[2,2]", "train.seeds=2", *RECOVER)
     env = make(config.env.id, **config.env.options)
-    record = seps.stage(config, env, log=lambda _: None)
+    record = seps_stage.stage(config, env, log=lambda _: None)
     assert [r["ari"] for r in record["seeds"]] == [1.0, 1.0]
     assert record["groups"] == [0, 0, 1, 1] and record["k"] == 2 and record["agreeing_seeds"] == 2
     first = record["seeds"][0]
@@ -151,7 +152,7 @@ def test_a_seps_run_pretrains_once_resumes_and_loads(tmp_path, monkeypatch, caps
     def no_second_stage(*args, **kwargs):
         raise AssertionError("the pre-training stage ran again on resume")
 
-    monkeypatch.setattr(seps, "stage", no_second_stage)
+    monkeypatch.setattr(seps_stage, "stage", no_second_stage)
     summary = runner.train(config, run, "", progress=False, log=lambda _: None)
     assert summary["finished"] and summary["sharing"] == "seps"
     loaded = policies.load(run.path)

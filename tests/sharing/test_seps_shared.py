@@ -7,6 +7,7 @@ import pytest
 from marlax.envs.core import make
 from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
+from marlax.experiment import seps as seps_stage
 from marlax.sharing import seps
 
 # A tiny shared A2C whose large step size and zero entropy bonus move its policy within a few dozen
@@ -52,7 +53,7 @@ def test_shared_data_come_from_the_shared_network_as_it_trains():
     @jax.jit
     def program(key):
         data_key, random_key, fit_key = jax.random.split(key, 3)
-        shared = seps.collect_shared(env, config.seps, config, data_key)
+        shared = seps_stage.collect_shared(env, config.seps, config, data_key)
         random = seps.collect_random(env, config.seps, random_key)
         return shared, random, seps.fit(shared, n, num_actions, config.seps, fit_key)
 
@@ -77,4 +78,4 @@ def test_shared_data_need_the_experiment_config():
     config = config_for(*SHARED)
     env = make(config.env.id, **config.env.options)
     with pytest.raises(MarlaxError, match="seps.data=shared trains the configured learner"):
-        seps.pretrain(env, config.seps, jax.random.PRNGKey(0))
+        seps_stage.pretrain(env, config.seps, jax.random.PRNGKey(0))

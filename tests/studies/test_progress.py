@@ -1,7 +1,7 @@
 """The study's progress bar and its time estimates."""
 
+from marlax.experiment.studydir import StudyDir
 from marlax.studies import estimate, plan, spec
-from marlax.studies.layout import StudyDir
 from marlax.studies.progress import StudyProgress, duration
 
 

@@ -3,8 +3,8 @@
 import pytest
 
 from marlax.errors import MarlaxError
+from marlax.experiment.studydir import StudyDir
 from marlax.studies import estimate, grid, plan, spec
-from marlax.studies.layout import StudyDir
 
 
 def test_bundled_studies_parse_and_plan_under_both_budgets():

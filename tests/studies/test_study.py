@@ -14,10 +14,10 @@ from filelock import FileLock
 
 from marlax.analysis.report import WALL_TIME
 from marlax.experiment import runner
+from marlax.experiment.studydir import StudyDir
 from marlax.studies import spec
 from marlax.studies import study as studies
 from marlax.studies.execute import FAILED, FINISHED
-from marlax.studies.layout import StudyDir
 from marlax.studies.local import LocalExecutor
 from marlax.studies.ray_executor import worker_flags
 from tests.analysis.fake_runs import fake_run

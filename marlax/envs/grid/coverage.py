@@ -123,6 +123,16 @@ class AreaCoverage(MultiAgentEnv):
     tiles, which agent covered each tile first).
     """
 
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS): covering the
+    # map is an event; collisions are counted; steps_to_cover is built so that its mean is the count.
+    metric_kinds = {
+        "coverage": "mean",
+        "agent_collisions": "total",
+        "wall_collisions": "total",
+        "success": "rate",
+        "steps_to_cover": "mean",
+    }
+
     def __init__(
         self,
         height: int = 5,

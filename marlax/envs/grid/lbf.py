@@ -164,6 +164,10 @@ class LevelBasedForaging(MultiAgentEnv):
     50 steps.
     """
 
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS); food_loaded
+    # is per food slot ([F]), so evaluation, which reduces scalars only, leaves it out.
+    metric_kinds = {"collected_fraction": "mean"}
+
     def __init__(
         self,
         size: int = 8,

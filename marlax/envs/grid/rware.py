@@ -294,6 +294,9 @@ def resolve_moves(pos: jax.Array, target: jax.Array, agent_grid: jax.Array) -> t
 class Warehouse(MultiAgentEnv):
     """Robot warehouse; with ``num_colours > 1`` the coloured warehouse (module docstring)."""
 
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS).
+    metric_kinds = {"deliveries": "total", "ties": "total"}
+
     def __init__(
         self,
         layout: str = "tiny",

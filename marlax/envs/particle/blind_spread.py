@@ -78,6 +78,9 @@ class BlindSpread(ParticleWorld):
     landmark of colour ``k``.
     """
 
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS).
+    metric_kinds = {"mean_distance": "mean"}
+
     def __init__(
         self,
         groups: tuple[int, ...] = (5, 5, 5),
@@ -86,6 +89,15 @@ class BlindSpread(ParticleWorld):
         reward_scale: float = 1.0,
         velocity_first: bool = False,
     ):
+        """Build the world.
+
+        Args:
+            groups: agents per colour, e.g. (5, 5, 5); one landmark per colour.
+            permute_obs: reorder each colour's observation by its own fixed permutation (BPS-h).
+            max_cycles: truncate after this many steps (25: MPE's; the SePS presets use 50).
+            reward_scale: each agent is paid this times minus its distance to its own landmark.
+            velocity_first: the original MPE's integration order (velocity updated before the position).
+        """
         groups = tuple(int(g) for g in groups)
         if not groups or any(g < 1 for g in groups):
             raise MarlaxError(

@@ -71,6 +71,9 @@ class SimpleSpread(ParticleWorld):
     ``entities`` kinds: 0 agent, 1 landmark.
     """
 
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS).
+    metric_kinds = {"collisions": "total", "occupied_landmarks": "mean", "min_dist_sum": "mean"}
+
     def __init__(
         self,
         num_agents: int = 3,

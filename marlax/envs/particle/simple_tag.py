@@ -109,6 +109,8 @@ class SimpleTag(ParticleWorld):
 
     # Per-episode indicators evaluation derives from per-step info metrics (see the docstring).
     episode_rates = {"clumping_rate": ("clumped", "majority")}
+    # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS).
+    metric_kinds = {"catches": "total", "prey_covered": "mean", "predator_spread": "mean", "clumped": "mean"}
 
     def __init__(
         self,
