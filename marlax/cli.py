@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from marlax import hostflags
+from marlax.deploy.cli import register as register_deploy_commands
 from marlax.studies.cli import register as register_study_commands
 
 app = typer.Typer(
@@ -161,15 +162,16 @@ def envs(
     from rich.console import Console
     from rich.table import Table
 
-    from marlax.envs.core import env_options, registered
+    from marlax.envs.core import env_options, option_docs, registered
 
-    table = Table("id", "description") if options is None else Table("option", "default")
+    table = Table("id", "description") if options is None else Table("option", "default", "description")
     if options is None:
         for env_id, text in registered().items():
             table.add_row(env_id, text)
     else:
+        docs = option_docs(options)  # from the world's docstrings (Args: sections)
         for name, param in env_options(options).items():
-            table.add_row(name, repr(param.default))
+            table.add_row(name, repr(param.default), docs.get(name, ""))
     Console().print(table)
 
 
@@ -188,6 +190,7 @@ def presets() -> None:
 
 
 register_study_commands(app)
+register_deploy_commands(app)
 
 
 def raise_error(message: str) -> None:

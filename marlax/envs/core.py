@@ -344,7 +344,7 @@ def _arg_entries(text: str) -> dict[str, str]:
                 current = entries.setdefault(match.group(1), [match.group(2)])
             elif current is not None and line.strip():
                 current.append(line.strip())
-    return {name: " ".join(words).rstrip(".") for name, words in entries.items()}
+    return {name: " ".join(w for w in words if w).rstrip(".") for name, words in entries.items()}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -426,6 +426,19 @@ class SMAXWorld(JaxMARLWorld):
         observation_type: Literal["unit_list", "conic"] = "unit_list",
         continuous_actions: bool = False,
     ):
+        """Build the world (SMAX's own options, passed to ``HeuristicEnemySMAX``).
+
+        Args:
+            map_name: the SMAC map, a key of SMAX_MAPS (each ``jaxmarl/SMAX-<map>`` id sets it).
+            max_steps: SMAX's time limit, at least 1; an episode lasts at most max_steps + 1 steps.
+            enemy_shoots: the heuristic enemies attack; false: they only move.
+            attack_mode: how a heuristic enemy picks its target among those in range: closest or random.
+            see_enemy_actions: observations show enemy units' last move and attack; false: zeros.
+            walls_cause_death: a unit that touches the edge of the map dies.
+            won_battle_bonus: added to the team reward on the step the allies win.
+            observation_type: unit_list (a slot per other unit) or conic (32 sectors of 2 slots in sight).
+            continuous_actions: SMAX's 4-value continuous action in [0, 1] instead of moves and attacks.
+        """
         allies, enemies = map_units(map_name)
         if max_steps < 1:
             raise MarlaxError(f"SMAX max_steps must be at least 1, got {max_steps}")
@@ -533,6 +546,19 @@ class MPEWorld(JaxMARLWorld):
         num_adversaries: int | None = None,
         num_obs: int | None = None,
     ):
+        """Build the world; a count option the scenario does not take raises.
+
+        Args:
+            scenario: the JaxMARL MPE scenario (``MPE_...``; each ``jaxmarl/MPE_...`` id sets it).
+            max_steps: JaxMARL's time limit, at least 1; an episode lasts max_steps + 1 steps.
+            continuous_actions: JaxMARL's continuous actions instead of its discrete ones.
+            num_agents: agents (simple_spread; speaker_listener takes only 2); None: JaxMARL's default.
+            num_landmarks: landmarks (simple_spread; speaker_listener takes only 3); None: JaxMARL's default.
+            local_ratio: simple_spread's weight in [0, 1] of the agent's own collision reward; None: 0.5.
+            num_good_agents: simple_tag's good agents; None: JaxMARL's default (1).
+            num_adversaries: simple_tag's adversaries; None: JaxMARL's default (3).
+            num_obs: simple_tag's obstacles; None: JaxMARL's default (2).
+        """
         jaxmarl = import_jaxmarl()
         if not scenario.startswith("MPE_") or scenario not in jaxmarl.registered_envs:
             known = [e for e in jaxmarl.registered_envs if e.startswith("MPE_")]

@@ -81,6 +81,22 @@ def test_option_docs_come_from_the_worlds_docstrings():
     assert bps["permute_obs"].endswith("(BPS-h)") and set(bps) == set(env_options("bps_h-v0"))
 
 
+def test_every_option_of_every_world_has_a_description():
+    from marlax.envs.core import env_options, option_docs
+
+    for env_id in marlax.registered():
+        options, docs = set(env_options(env_id)), option_docs(env_id)
+        assert {k for k in options if docs.get(k)} == options, env_id  # each option has a line
+        assert set(docs) <= options, env_id  # and no entry names an option that does not exist
+
+
+def test_option_docs_join_an_entry_that_starts_on_the_next_line():
+    from marlax.envs.core import _arg_entries
+
+    text = "Args:\n    a:\n        on the next line.\n    b (int): typed,\n        and continued.\n"
+    assert _arg_entries(text) == {"a": "on the next line", "b": "typed, and continued"}
+
+
 def test_optional_families_register_through_their_hook_when_first_needed():
     import subprocess
     import sys

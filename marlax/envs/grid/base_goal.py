@@ -23,6 +23,7 @@ import numpy as np
 from flax import struct
 
 from marlax.envs.core import Discrete, Entities, EnvSpec, EnvState, MultiAgentEnv
+from marlax.envs.grid import base_goal_features
 from marlax.errors import MarlaxError
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
@@ -30,7 +31,7 @@ UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 HEADINGS = np.array(
     [[0, 1], [0, -1], [-1, 0], [1, 0], [-1, 1], [1, 1], [-1, -1], [1, -1]], np.float32
 ) / np.array([[1], [1], [1], [1], [np.sqrt(2)], [np.sqrt(2)], [np.sqrt(2)], [np.sqrt(2)]], np.float32)
-OBSERVATIONS = ("position", "table1", "critic")
+OBSERVATIONS = base_goal_features.OBSERVATIONS
 TASKS = ("outbound", "return")
 
 
@@ -124,7 +125,7 @@ class _BaseGoalCore(MultiAgentEnv):
         self.max_steps = int(max_steps)
         self.start_noise, self.move_noise = float(start_noise), float(move_noise)
         self.swept = bool(swept)
-        feature_size = {"position": 4, "table1": 10, "critic": 3}[observation]
+        feature_size = base_goal_features.SIZES[observation]
         self.spec = EnvSpec(
             name=name,
             num_agents=2,
@@ -175,27 +176,20 @@ class _BaseGoalCore(MultiAgentEnv):
 
     def features(self, state: BaseGoalState) -> jax.Array:
         """``[2, F]`` each robot's features with robot ``i`` as the paper's "1st agent" (self first)."""
-        pos = jnp.stack([state.pos, state.pos[::-1]])  # [viewer, (self, other), 2]
-        targets = jnp.asarray(self.targets)
-        scale = self.size if self.normalize else 1.0
-        if self.observation == "position":
-            out = pos.reshape(2, 4)
-        elif self.observation == "table1":
-            # phi_1..8: (target - robot) for robot (self, other) x target (1st, 2nd); phi_9, 10: other - self.
-            to_targets = (targets[None, None] - pos[:, :, None]).reshape(2, 8)
-            out = jnp.concatenate([to_targets, pos[:, 1] - pos[:, 0]], axis=-1)
-        else:
-            # Each robot is paired with its own target (robot i starts at base/goal i, heads to target i).
-            own = jnp.stack([targets, targets[::-1]])  # [viewer, (self, other), 2]
-            d = jnp.linalg.norm(pos - own, axis=-1)
-            out = jnp.concatenate([d, jnp.linalg.norm(pos[:, 1] - pos[:, 0], axis=-1)[:, None]], axis=-1)
-        return (out / scale).astype(jnp.float32)
+        return base_goal_features.features(
+            state.pos, jnp.asarray(self.targets), self.observation, self.normalize, self.size, xp=jnp
+        )
 
     def observe(self, state: BaseGoalState) -> jax.Array:
-        features = self.features(state)
-        if self.self_first:
-            return features
-        return jnp.broadcast_to(features[0], features.shape)
+        return base_goal_features.observe(
+            state.pos,
+            jnp.asarray(self.targets),
+            self.observation,
+            self.normalize,
+            self.self_first,
+            self.size,
+            xp=jnp,
+        )
 
     def global_state(self, state: BaseGoalState) -> jax.Array:
         """``[F]`` the features in the paper's order (robot 0 as the 1st agent)."""
@@ -287,6 +281,22 @@ class BaseGoal(_BaseGoalCore):
         self_first: bool = True,
         max_steps: int = 100,
     ):
+        """Build the grid.
+
+        Args:
+            size: side of the square grid in cells, at least 2; cell coordinates run 0..size-1.
+            bases: two (x, y) cells, base i being robot i's start (outbound) or target (return).
+            goals: two (x, y) cells, goal i being robot i's target (outbound) or start (return).
+            task: "outbound" (start on the bases, reach the goals) or "return" (goals to the bases).
+            goal_radius: success: each target has its own robot closer than this, in cells (positive).
+            collision_reward: team reward when both robots land on one cell, which ends the episode.
+            success_reward: team reward when each target has its own robot, which ends the episode.
+            step_reward: team reward of a step that ends in neither a collision nor success.
+            observation: features each robot sees: "position" (4), "table1" (10) or "critic" (3).
+            normalize: divide the features (in cells) by size.
+            self_first: each robot sees itself as the 1st agent; False: both see robot 0 first.
+            max_steps: truncate after this many steps, at least 1.
+        """
         if size < 2:
             raise MarlaxError(f"base_goal: size must be at least 2, got {size}")
         self._setup(
@@ -359,6 +369,28 @@ class BaseGoalContinuous(_BaseGoalCore):
         self_first: bool = True,
         max_steps: int = 200,
     ):
+        """Build the arena.
+
+        Args:
+            size: side of the square arena in px, positive; positions lie in [0, size].
+            bases: two (x, y) in px, base i is robot i's start (outbound) or target (return).
+            landmarks: two (x, y) in px, landmark i is robot i's target (outbound) or start (return).
+            task: "outbound" (start on the bases, reach the landmarks) or "return" (landmarks to bases).
+            num_headings: 4 (up, down, left, right) or 8 (and the diagonals) directions of a move.
+            speeds: move lengths in px, each in (0, size]; num_headings actions per speed.
+            collision_radius: robots closer than this, in px (positive), collide and end the episode.
+            success_radius: success: each target has its own robot closer than this, in px (positive).
+            collision_reward: team reward of a collision, which ends the episode.
+            success_reward: team reward when each target has its own robot, which ends the episode.
+            step_reward: team reward of a step that ends in neither a collision nor success.
+            start_noise: half-width in px of a uniform jitter added to each start coordinate, at least 0.
+            move_noise: standard deviation in px of Gaussian noise added to each move coordinate, at least 0.
+            swept_collision: check the robots' closest approach during the step; False: only where it ends.
+            observation: features each robot sees: "position" (4), "table1" (10) or "critic" (3).
+            normalize: divide the features (in px) by size.
+            self_first: each robot sees itself as the 1st agent; False: both see robot 0 first.
+            max_steps: truncate after this many steps, at least 1.
+        """
         if size <= 0:
             raise MarlaxError(f"base_goal_continuous: size must be positive, got {size}")
         if num_headings not in (4, 8):

@@ -157,6 +157,31 @@ class AreaCoverage(MultiAgentEnv):
         completion_reward: float = 100.0,
         step_reward: float = -0.05,
     ):
+        """Build the world.
+
+        Args:
+            height: H, grid rows, at least 1.
+            width: W, grid columns, at least 1.
+            num_agents: N, the robots, at least 1 and at most H * W less the walls.
+            wall_density: share of the tiles made walls, in [0, 1) (tiles cut off become walls too).
+            random_map: every reset draws a map and starts in JAX; false: one map drawn from map_seed.
+            random_start: redraw the start poses on the fixed map every reset.
+            map_seed: seed of the fixed map, or of the map pool, at least 0.
+            map_pool: K > 0: each reset picks one of K maps fixed by map_seed (needs random_map); 0: fresh.
+            heldout_maps: pick among the K maps after the pool instead, never trained on (needs map_pool).
+            observation: cone (the agent's map in the world frame, and heading) or egocentric (rotated crop).
+            view_depth: rows of the view cone ahead of the agent, at least 0 (0: its own tile only).
+            view_width: tiles across the view cone, a positive odd number.
+            crop_radius: r of the egocentric (2r + 1) x (2r + 1) crop; 0 means max(H, W) - 1 (whole grid).
+            shared_map: one team map merged from every view cone, instead of a map per agent.
+            max_steps: truncate after this many steps, at least 1.
+            new_tile_reward: paid to an agent that moves onto an uncovered tile.
+            revisit_reward: paid to an agent that moves onto a covered tile.
+            agent_collision_reward: paid to an agent whose move another agent blocks.
+            wall_collision_reward: paid to an agent that drives into a wall or off the grid.
+            completion_reward: paid to every agent on the step that covers the last free tile.
+            step_reward: paid to every agent every step.
+        """
         if height < 1 or width < 1:
             raise MarlaxError(f"coverage: height and width must be at least 1, got {height}x{width}")
         if num_agents < 1:

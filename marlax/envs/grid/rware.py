@@ -314,6 +314,26 @@ class Warehouse(MultiAgentEnv):
         shelf_columns: int = 0,
         column_height: int = 8,
     ):
+        """Build the world.
+
+        Args:
+            layout: named size in shelf blocks (rows x columns): tiny 1x3, small 2x3, medium 2x5, large 3x5.
+            num_agents: N, the robots, from 1 to the number of cells.
+            request_queue_size: Q, shelves requested at once, fewer than the shelves; 0 means N.
+            sensor_range: observation window radius in cells (a square of side 2r + 1), at least 0.
+            max_steps: truncate after this many steps; 0 means never.
+            max_inactivity_steps: truncate after this many steps in a row without a delivery; 0 means never.
+            reward_type: individual (the deliverer), global (all of the shelf's colour) or two_stage (half
+                at delivery, half at the next put-down).
+            num_colours: C, colours of agents and shelves, 1 to min(4, N); above 1 the coloured warehouse.
+            permute_obs: colours above 0 see the observation in their own fixed order (C > 1); None: true,
+                false in seps2020.
+            rotate_actions: colour c executes action a as (a + c) % 5, (a - c) % 5 in seps2020 (C > 1).
+            variant: marlax (the module docstring's rules) or seps2020 (the SePS authors' C-RWARE of 2020).
+            shelf_rows: rows of shelf blocks, replacing the layout's when above 0.
+            shelf_columns: columns of shelf blocks (odd), replacing the layout's when above 0.
+            column_height: height of a shelf block in cells, at least 1 (8 in every named layout).
+        """
         if layout not in LAYOUTS:
             raise MarlaxError(f"rware layout {layout!r} is unknown; allowed: {', '.join(LAYOUTS)}")
         rows, cols = LAYOUTS[layout]

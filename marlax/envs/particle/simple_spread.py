@@ -87,6 +87,20 @@ class SimpleSpread(ParticleWorld):
         knn_mode: KnnMode = "compact",
         version: Literal[3, 4] = 3,
     ):
+        """Build the world.
+
+        Args:
+            num_agents: N, the agents and the landmarks (N of each), at least 1.
+            local_ratio: weight in [0, 1] of each agent's own collision penalty; the rest is the team's.
+            max_cycles: truncate after this many steps, at least 1 (mpe2's 25).
+            continuous_actions: ``[N, 5]`` float actions in [0, 1] instead of the five discrete moves.
+            terminate_on_success: terminate once every landmark has an agent within 0.1; else never.
+            num_agent_neighbors: see only this many nearest other agents (positive); None: all of them.
+            num_landmark_neighbors: see only this many nearest landmarks (positive); None: all of them.
+            radius: hide agents and landmarks farther than this distance (positive); None: no limit.
+            knn_mode: slots of a filtered group: compact (seen ones nearest first) or masked (unseen zero).
+            version: 3 or 4, mpe2's v3 or v4 rule for success on the last cycle (truncate or terminate).
+        """
         if num_agents < 1:
             raise MarlaxError(f"simple_spread: num_agents must be at least 1, got {num_agents}")
         if not 0.0 <= local_ratio <= 1.0:

@@ -128,6 +128,23 @@ class SimpleTag(ParticleWorld):
         force_actions: bool = False,
         capture_reward: Literal["shared", "individual"] = "shared",
     ):
+        """Build the world.
+
+        Args:
+            num_good: G, the good agents (prey), at least 1.
+            num_adversaries: A, the adversaries (predators), at least 1.
+            num_obstacles: L, the fixed obstacles (radius 0.2), at least 0.
+            max_cycles: truncate after this many steps, at least 1 (mpe2's 25).
+            continuous_actions: ``[N, 5]`` float actions in [0, 1] instead of the five discrete moves.
+            terminate_on_success: terminate once every good agent touches an adversary; else never.
+            num_agent_neighbors: see only this many nearest other agents (positive); None: all of them.
+            num_landmark_neighbors: see only this many nearest obstacles (positive); None: all of them.
+            radius: hide agents and obstacles farther than this distance (positive); None: no limit.
+            knn_mode: slots of a filtered group: compact (seen ones nearest first) or masked (unseen zero).
+            version: 3 or 4, mpe2's v3 or v4 rule for success on the last cycle (truncate or terminate).
+            force_actions: ``[N, 2]`` force actions in [-1, 1] (the UAV tracking paper's); implies continuous.
+            capture_reward: shared (every adversary paid for every contact, mpe2) or individual (its own).
+        """
         if num_good < 1:
             raise MarlaxError(f"simple_tag: num_good must be at least 1, got {num_good}")
         if num_adversaries < 1:
