@@ -26,8 +26,8 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,10 @@ from marlax.deploy import fleet as fleet_file
 from marlax.deploy import tasklog, xmpp
 from marlax.errors import MarlaxError
 
+# A robot crosses the 1 m arena in a second (a Sphero's pace) and decides 20 times a second, so a
+# 10 px move (25 ms) ends before the next decision.
+SPEED_PX_S = 400.0
+CONTROL_HZ = 20.0
 STOP_TIMEOUT_S = 10.0
 START_TIMEOUT_S = 60.0
 
@@ -44,9 +48,13 @@ START_TIMEOUT_S = 60.0
 class Processes:
     """Child processes of the demo, each logging to its own file; all ended on :meth:`close`."""
 
-    def __init__(self, folder: Path):
-        self.folder = folder
+    def __init__(self, folder: Path, config: list[str], joined: list[str]):
+        self.folder, self.config, self.joined = folder, config, joined
         self.children: dict[str, subprocess.Popen] = {}
+
+    def start_broker(self, *args: str) -> subprocess.Popen:
+        """The broker, with ``args`` (``--episodes N`` or ``--tasks FILE``)."""
+        return self.start("broker", "marlax.deploy.broker", *self.config, *args, *self.joined)
 
     def start(self, name: str, module: str, *args: str) -> subprocess.Popen:
         out = open(self.folder / f"{name}.log", "wb")  # noqa: SIM115 (the child keeps it)
@@ -87,6 +95,54 @@ class Processes:
                 proc.wait()
 
 
+def demo_fleet(
+    folder: Path,
+    exports: dict[str, Path],
+    loss: float = 0.0,
+    latency_ms: float = 0.0,
+    seed: int = 0,
+    **sections,
+) -> Path:
+    """Write the demo's loopback fleet file (free ports, random key and passwords) into ``folder``."""
+    arena = {"loss": loss, "latency_ms": latency_ms, "seed": seed, "speed_px_s": SPEED_PX_S}
+    return fleet_file.write_demo_fleet(
+        folder,
+        models={model: str(Path(p).resolve()) for model, p in exports.items()},
+        arena={**arena, **sections.pop("arena", {})},
+        safety={"control_hz": CONTROL_HZ, **sections.pop("safety", {})},
+        **sections,
+    )
+
+
+@contextmanager
+def system(
+    path: Path, xmpp_address: str | None = None, log: Callable[[str], None] = print
+) -> Iterator[tuple[Processes, fleet_file.Fleet]]:
+    """The XMPP server (unless ``xmpp_address`` joins one), arena, tracker and robot agents of the
+    fleet file ``path``, each its own process, started and ready; all ended on leaving."""
+    folder = Path(path).parent
+    fleet = xmpp.with_xmpp(fleet_file.load(path), xmpp_address)
+    config = ["--config", str(path)]
+    joined = [] if xmpp_address is None else ["--xmpp", xmpp_address]
+    with ExitStack() as stack:
+        if xmpp_address is None:
+            server = xmpp.ProsodyServer.for_fleet(fleet, folder=folder / "prosody")
+            stack.callback(server.stop)
+            server.start()
+            log(f"xmpp: prosody on {server.host}:{server.port}")
+        procs = Processes(folder, config, joined)
+        stack.callback(procs.close)
+        procs.start("arena", "marlax.deploy.arena", *config)
+        procs.start("tracker", "marlax.deploy.tracker", *config)
+        procs.wait_line("arena", "arena:")
+        procs.wait_line("tracker", "tracker:")
+        for robot in fleet.robots:
+            procs.start(robot.name, "marlax.deploy.robot_agent", *config, "--name", robot.name, *joined)
+        for robot in fleet.robots:
+            procs.wait_line(robot.name, "robot_agent:")
+        yield procs, fleet
+
+
 def run(
     episodes: int = 20,
     loss: float = 0.0,
@@ -98,8 +154,12 @@ def run(
     log: Callable[[str], None] = print,
     seed: int = 0,
     timeout_s: float | None = None,
+    exports: dict[str, Path] | None = None,
 ) -> dict[str, Any]:
-    """Run the demo (see the module docstring); the result that ``result.json`` holds."""
+    """Run the demo (see the module docstring); the result that ``result.json`` holds.
+
+    ``exports`` (``{model: export folder}``) skips the policy family's training and cache.
+    """
     from marlax.deploy import policies
 
     if not 0.0 <= loss < 1.0:
@@ -110,48 +170,20 @@ def run(
     folder = Path(out or os.path.join("runs", f"deploy-demo-{time.strftime('%Y%m%d-%H%M%S')}"))
     if (folder / "fleet.yaml").exists():
         raise MarlaxError(f"deploy demo: {str(folder)!r} already holds a demo; choose another --out")
-    exports = policies.exported(family, retrain=retrain, log=log)
-    path = fleet_file.write_demo_fleet(
-        folder,
-        models={model: str(p.resolve()) for model, p in exports.items()},
-        arena={"loss": loss, "latency_ms": latency_ms, "seed": seed},
-    )
-    fleet = xmpp.with_xmpp(fleet_file.load(path), xmpp_address)
-    config = ["--config", str(path)]
-    joined = [] if xmpp_address is None else ["--xmpp", xmpp_address]
+    exports = exports or policies.exported(family, retrain=retrain, log=log)
+    path = demo_fleet(folder, exports, loss, latency_ms, seed)
     started = time.monotonic()
-    with ExitStack() as stack:
-        if xmpp_address is None:
-            server = xmpp.ProsodyServer.for_fleet(fleet, folder=folder / "prosody")
-            stack.callback(server.stop)
-            server.start()
-            log(f"xmpp: prosody on {server.host}:{server.port}")
-        procs = Processes(folder)
-        stack.callback(procs.close)
-        procs.start("arena", "marlax.deploy.arena", *config)
-        procs.start("tracker", "marlax.deploy.tracker", *config)
-        procs.wait_line("arena", "arena:")
-        procs.wait_line("tracker", "tracker:")
-        for robot in fleet.robots:
-            procs.start(robot.name, "marlax.deploy.robot_agent", *config, "--name", robot.name, *joined)
-        for robot in fleet.robots:
-            procs.wait_line(robot.name, "robot_agent:")
+    with system(path, xmpp_address, log) as (procs, fleet):
         log(f"running {episodes} episodes (loss {loss:g}, latency {latency_ms:g} ms)")
-        broker = procs.start("broker", "marlax.deploy.broker", *config, "--episodes", str(episodes), *joined)
+        broker = procs.start_broker("--episodes", str(episodes))
         limit = timeout_s or episodes * 2 * (fleet.broker.task_timeout_s + fleet.broker.stay_s) + 60
         try:
             broker.wait(limit)
         except subprocess.TimeoutExpired:
             log(f"the broker did not finish within {limit:g} s; stopping the system")
     result = summarise(folder, fleet, episodes)
-    result.update(
-        {
-            "loss": loss,
-            "latency_ms": latency_ms,
-            "family": family,
-            "wall_s": round(time.monotonic() - started, 1),
-        }
-    )
+    wall_s = round(time.monotonic() - started, 1)
+    result.update({"loss": loss, "latency_ms": latency_ms, "family": family, "wall_s": wall_s})
     figure(folder, exports, result)
     write_json(folder / "result.json", result)
     return result
@@ -178,9 +210,14 @@ def json_lines(path: Path) -> list[dict[str, Any]]:
     return out
 
 
-def episode_spans(records: list[dict[str, Any]]) -> dict[int, tuple[float, float]]:
-    """``{episode: (first request time, last outcome time)}`` from the task log."""
-    tasks = {r["task_id"]: r["episode"] for r in records if r["kind"] == "task"}
+def episode_spans(records: list[dict[str, Any]], model: str | None = None) -> dict[int, tuple[float, float]]:
+    """``{episode: (first request time, last outcome time)}`` from the task log (of ``model``'s
+    tasks alone when given)."""
+    tasks = {
+        r["task_id"]: r["episode"]
+        for r in records
+        if r["kind"] == "task" and (model is None or r["model"] == model)
+    }
     spans: dict[int, list[float]] = {}
     for r in records:
         episode = tasks.get(r.get("task_id"))
@@ -204,8 +241,8 @@ def summarise(folder: Path, fleet: fleet_file.Fleet, episodes: int) -> dict[str,
     records = tasklog.read_records(folder / "tasks.jsonl") if (folder / "tasks.jsonl").exists() else []
     states = tasklog.states(records)
     arena_log = json_lines(folder / "arena.jsonl")
-    truth = [r for r in arena_log if r.get("kind") == "truth"]
-    collisions = [r for r in arena_log if r.get("kind") == "collision"]
+    truth = [r for r in arena_log if r.get("event") == "truth"]
+    collisions = [r for r in arena_log if r.get("event") == "collision"]
     spans = episode_spans(records)
     straight = 2 * np.linalg.norm(
         np.asarray(fleet_targets(fleet, "outbound")) - np.asarray(fleet_targets(fleet, "return")), axis=-1
@@ -225,17 +262,10 @@ def summarise(folder: Path, fleet: fleet_file.Fleet, episodes: int) -> dict[str,
             if event.get("event") == "stopped":
                 dropped.update(event.get("dropped", {}))
                 decision_ms += event.get("decision_ms", [])
-    stop = [r for r in arena_log if r.get("kind") == "stop"]
+    stop = [r for r in arena_log if r.get("event") == "stop"]
     if stop:
         dropped.update(stop[-1].get("dropped", {}))
     refused = Counter(r["reason"].split(":")[0] for r in records if r["kind"] == "refused")
-    decisions = [
-        s.outcome["result"]
-        for s in states.values()
-        if s.outcome
-        and isinstance(s.outcome.get("result"), dict)
-        and "decision_ms_median" in s.outcome["result"]
-    ]
     return {
         "episodes": episodes,
         "successes": successes,
@@ -249,11 +279,9 @@ def summarise(folder: Path, fleet: fleet_file.Fleet, episodes: int) -> dict[str,
         "refused_messages": dict(sorted(refused.items())),
         "frames_lost": stop[-1].get("frames_lost") if stop else None,
         "path_over_straight_mean": round(float(np.mean(ratios)), 3) if ratios else None,
-        "decision_ms_median_of_tasks": round(
-            float(np.median([d["decision_ms_median"] for d in decisions])), 3
-        )
-        if decisions
-        else None,
+        "decisions": len(decision_ms),
+        "decision_ms_median": round(float(np.median(decision_ms)), 3) if decision_ms else None,
+        "decision_ms_p99": round(float(np.percentile(decision_ms, 99)), 3) if decision_ms else None,
     }
 
 
@@ -297,7 +325,9 @@ def figure(folder: Path, exports: dict[str, Path], result: dict[str, Any]) -> Pa
 
     from marlax.deploy import runtime
 
-    truth = [r for r in json_lines(folder / "arena.jsonl") if r.get("kind") == "truth"]
+    truth = [r for r in json_lines(folder / "arena.jsonl") if r.get("event") == "truth"]
+    log = folder / "tasks.jsonl"
+    records = tasklog.read_records(log) if log.exists() else []
     if not truth:
         return None
     fig, axes = plt.subplots(1, 2, figsize=(10, 5), constrained_layout=True)
@@ -305,9 +335,12 @@ def figure(folder: Path, exports: dict[str, Path], result: dict[str, Any]) -> Pa
         policy = runtime.load(exports[model], backend="numpy")
         other = runtime.load(exports["return" if model == "outbound" else "outbound"], backend="numpy")
         sim = simulated(exports[model], other.targets)
-        pos = np.array([r["pos"] for r in truth])  # [T, 2, 2]
+        for n, span in enumerate(episode_spans(records, model).values()):
+            pos = np.array([r["pos"] for r in truth if span[0] <= r["t"] <= span[1]])  # [T, 2, 2]
+            for i in range(2 if len(pos) else 0):
+                label = f"robot{i} emulated" if n == 0 else None
+                ax.plot(pos[:, i, 0], pos[:, i, 1], color=f"C{i}", lw=0.6, alpha=0.35, label=label)
         for i in range(2):
-            ax.plot(pos[:, i, 0], pos[:, i, 1], color=f"C{i}", lw=0.6, alpha=0.35, label=f"robot{i} emulated")
             ax.plot(sim[:, i, 0], sim[:, i, 1], color=f"C{i}", lw=2, ls="--", label=f"robot{i} simulated")
             ax.plot(*policy.targets[i], marker="*", color="goldenrod", ms=14, ls="none")
             ax.plot(*other.targets[i], marker="s", color="0.4", ms=9, ls="none")

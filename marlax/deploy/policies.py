@@ -1,9 +1,10 @@
 """The deployed policies: train the outbound and return models of a family and export them, once.
 
 A family is a pair of presets, one per model of the sim-to-real paper (outbound: bases to
-landmarks; return: landmarks to bases). :func:`exported` trains each preset's first seed, exports
-it and keeps the export in a cache keyed by the preset's resolved config and the marlax version, so
-a demo run again takes the exports without training (``retrain=True`` trains anew).
+landmarks; return: landmarks to bases). :func:`exported` trains each preset (all its seeds),
+exports the seed whose final greedy evaluation returned most, and keeps the export in a cache keyed
+by the preset's resolved config and the marlax version, so a demo run again takes the exports
+without training (``retrain=True`` trains anew).
 """
 
 from __future__ import annotations
@@ -52,6 +53,18 @@ def config_key(preset: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def best_seed(run_dir: Path) -> int:
+    """The seed (its index in the run) with the highest mean return in the final greedy evaluation."""
+    import csv
+
+    with open(run_dir / "eval.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["mode"] == "greedy" and r["phase"] == "final"]
+    if not rows:
+        raise MarlaxError(f"{str(run_dir)!r} has no final greedy evaluation to choose a seed by")
+    first = min(int(r["seed"]) for r in rows)  # the csv names seeds train.seed, train.seed + 1, ...
+    return int(max(rows, key=lambda r: float(r["return_mean"]))["seed"]) - first
+
+
 def exported(
     family: str, retrain: bool = False, log: Callable[[str], None] = print, root: Path | None = None
 ) -> dict[str, Path]:
@@ -75,7 +88,9 @@ def exported(
             steps, seeds = config.train.total_steps, config.train.seeds
             log(f"training {preset} ({steps} steps, {seeds} seeds): {run_path}")
             runner.train(config, RunDir(run_path), name, progress=False, log=lambda _: None)
-            export_run(run_path, export, seed=0)
+            seed = best_seed(run_path)
+            log(f"{model}: exporting seed {seed}, the best of the final greedy evaluation")
+            export_run(run_path, export, seed=seed)
             (folder / "run").unlink(missing_ok=True)
             (folder / "run").symlink_to(run_path.name)
         else:

@@ -231,6 +231,7 @@ def run(fleet: Fleet, name: str, loop: Loop | None = None, stop_event: threading
             robot=name,
             dropped=dict(dropped or {}),
             holds=dict(holds or {}),
+            backlog_discarded=getattr(loop, "backlog_discarded", 0),
             decision_ms=[round(1000.0 * t, 4) for t in decisions],
         )
 

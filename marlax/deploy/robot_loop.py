@@ -114,6 +114,7 @@ class RobotLoop:
         self.stale_s, self.period_s = fleet.safety.stale_s, fleet.safety.control_period_s
         self.receiver = protocol.Receiver(fleet.fleet_key(), kinds=(protocol.POSITIONS,), clock=clock)
         self.holds: Counter[str] = Counter({reason: 0 for reason in safety.HOLD_REASONS})
+        self.backlog_discarded = 0  # datagrams queued between tasks, thrown away unread
         self.decision_times: deque[float] = deque(maxlen=100_000)  # seconds, datagram in -> command out
         self._positions = np.full((NUM_ROBOTS, 2), np.nan)
         self._stamps = np.full(NUM_ROBOTS, np.nan)
@@ -228,6 +229,7 @@ class RobotLoop:
                 status, reason, moves, dict(holds), time.monotonic() - start, position, distance, times
             )
 
+        self.discard_backlog()
         self.poll()
         while True:
             if should_stop():
@@ -266,6 +268,17 @@ class RobotLoop:
                 # Wake when the positions turn stale, so the robot stops then and not a step later.
                 wake = min(wake, now + float(np.nanmin(fix.stamps)) + self.stale_s - wall)
             self.poll(max(wake - time.monotonic(), 0.0))
+
+    def discard_backlog(self) -> int:
+        """Throw away, unread, the datagrams that queued while no task ran; how many.
+
+        They are older than any decision may use, and reading them would count a robot that merely
+        waited for its next task as receiving out-of-window datagrams. Fresh positions arrive within
+        a tracker period; until then the robot holds as stale.
+        """
+        count = sum(1 for _ in service.drain(self.sock))
+        self.backlog_discarded += count
+        return count
 
     def close(self) -> None:
         """Close the socket (the driver belongs to the caller)."""

@@ -261,6 +261,26 @@ def test_arena_success_and_collisions():
     assert not bool(terminated)
 
 
+def test_progress_reward_pays_each_px_of_progress_under_the_better_pairing():
+    env = marlax.make("base_goal_continuous-v0", progress_reward=0.2)
+    # Landmarks (200, 200) and (300, 200): robot 0 moves 10 px up towards its own, robot 1 stays
+    # clear of both (a move right, 10 px nearer landmark 1 as well).
+    _, _, reward, *_ = move(env, at(env, [[200, 100], [250, 300]]), [UP, RIGHT])
+    before = np.hypot(0, 100) + np.hypot(50, 100)
+    after = np.hypot(0, 90) + np.hypot(40, 100)
+    np.testing.assert_allclose(float(reward[0]), -1 + 0.2 * (before - after), rtol=1e-5)
+    # Robots nearer the other's landmark are judged by the swapped pairing, as success is.
+    swapped = at(env, [[300, 100], [200, 300]])
+    _, _, reward, *_ = move(env, swapped, [UP, DOWN])
+    np.testing.assert_allclose(float(reward[0]), -1 + 0.2 * 20, rtol=1e-5)
+    # Off by default: the paper's sparse reward.
+    plain = arena()
+    _, _, reward, *_ = move(plain, at(plain, [[200, 100], [250, 300]]), [UP, RIGHT])
+    assert float(reward[0]) == -1
+    with pytest.raises(MarlaxError, match="progress_reward must be at least 0"):
+        marlax.make("base_goal_continuous-v0", progress_reward=-1.0)
+
+
 def test_noise_moves_robots_off_the_lattice():
     env = bg.BaseGoalContinuous(start_noise=3.0, move_noise=1.0)
     _, state = jax.jit(env.reset)(jax.random.PRNGKey(1))

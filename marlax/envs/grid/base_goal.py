@@ -72,6 +72,7 @@ class _BaseGoalCore(MultiAgentEnv):
         start_noise: float = 0.0,
         move_noise: float = 0.0,
         swept: bool = False,
+        progress_reward: float = 0.0,
         goal_option: str = "goals",
         success_option: str = "success_radius",
     ) -> None:
@@ -125,6 +126,9 @@ class _BaseGoalCore(MultiAgentEnv):
         self.max_steps = int(max_steps)
         self.start_noise, self.move_noise = float(start_noise), float(move_noise)
         self.swept = bool(swept)
+        if progress_reward < 0:
+            raise MarlaxError(f"{tag}: progress_reward must be at least 0, got {progress_reward:g}")
+        self.progress_reward = float(progress_reward)
         feature_size = base_goal_features.SIZES[observation]
         self.spec = EnvSpec(
             name=name,
@@ -160,6 +164,11 @@ class _BaseGoalCore(MultiAgentEnv):
         success = ((near[0, 0] & near[1, 1]) | (near[0, 1] & near[1, 0])) & ~collision
         terminated = collision | success
         team = jnp.where(success, self.success_reward, self.step_reward)
+        if self.progress_reward > 0:
+            # Potential-based shaping (Ng, Harada and Russell, 1999) with the potential minus the
+            # robots' summed distance to the targets under the better pairing (px): the step's
+            # progress towards where success is judged.
+            team = team + self.progress_reward * (self.target_cost(state) - self.target_cost(new))
         team = jnp.where(collision, self.collision_reward, team)
         reward = jnp.full((2,), team, jnp.float32)
         truncated = (new.step >= self.max_steps) & ~terminated
@@ -169,6 +178,11 @@ class _BaseGoalCore(MultiAgentEnv):
             "agent_distance": jnp.linalg.norm(pos[0] - pos[1]).astype(jnp.float32),
         }
         return self.observe(new), new, reward, terminated, truncated, info
+
+    def target_cost(self, state: BaseGoalState) -> jax.Array:
+        """``[]`` the robots' summed distance to the targets under the better of the two pairings."""
+        d = self.target_distances(state)
+        return jnp.minimum(d[0, 0] + d[1, 1], d[0, 1] + d[1, 0])
 
     def target_distances(self, state: BaseGoalState) -> jax.Array:
         """``[2, 2]`` Euclidean distance from robot ``i`` to target ``j``."""
@@ -364,6 +378,7 @@ class BaseGoalContinuous(_BaseGoalCore):
         start_noise: float = 0.0,
         move_noise: float = 0.0,
         swept_collision: bool = True,
+        progress_reward: float = 0.0,
         observation: str = "table1",
         normalize: bool = True,
         self_first: bool = True,
@@ -386,6 +401,8 @@ class BaseGoalContinuous(_BaseGoalCore):
             start_noise: half-width in px of a uniform jitter added to each start coordinate, at least 0.
             move_noise: standard deviation in px of Gaussian noise added to each move coordinate, at least 0.
             swept_collision: check the robots' closest approach during the step; False: only where it ends.
+            progress_reward: reward per px the robots' summed distance to the targets shrinks in a step
+                (potential-based shaping; 0, the paper's sparse reward, turns it off).
             observation: features each robot sees: "position" (4), "table1" (10) or "critic" (3).
             normalize: divide the features (in px) by size.
             self_first: each robot sees itself as the 1st agent; False: both see robot 0 first.
@@ -422,5 +439,6 @@ class BaseGoalContinuous(_BaseGoalCore):
             start_noise=start_noise,
             move_noise=move_noise,
             swept=swept_collision,
+            progress_reward=progress_reward,
             goal_option="landmarks",
         )
