@@ -48,6 +48,14 @@ def test_envs_options_show_what_each_option_means(capsys, monkeypatch):
         (["eval"], "Missing argument"),
         (["nosuch"], "No such command"),
         (["train", "--run-dir", "/proc/marlax-run"], "cannot create the run directory"),
+        (["export", "/nonexistent/run", "--out", "/tmp/marlax-export"], "does not exist"),
+        (["deploy", "arena", "--config", "/nonexistent/fleet.yaml"], "cannot read"),
+        (["deploy", "tracker", "--config", "/nonexistent/fleet.yaml"], "cannot read"),
+        (["deploy", "robot", "--config", "/nonexistent/fleet.yaml", "--name", "robot0"], "cannot read"),
+        (["deploy", "broker", "--config", "/nonexistent/fleet.yaml"], "cannot read"),
+        (["deploy", "demo", "--policy", "dqn"], "unknown policy family 'dqn'; allowed: maac, ppo"),
+        (["deploy", "demo", "--loss", "0.95"], "Invalid value for '--loss'"),
+        (["deploy", "robot", "--config", "x.yaml"], "Missing option '--name'"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(capsys, args, message):

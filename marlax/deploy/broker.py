@@ -32,7 +32,6 @@ import argparse
 import asyncio
 import json
 import logging
-import signal
 import sys
 import threading
 import time
@@ -346,15 +345,7 @@ def run(
             fleet.model(task.model)
 
     async def main() -> dict[str, Any]:
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for signum in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(signum, stop.set)
-        if stop_event is not None:
-            threading.Thread(
-                target=lambda: (stop_event.wait(), loop.call_soon_threadsafe(stop.set)), daemon=True
-            ).start()
-        return await run_async(fleet, tasks, stop)
+        return await run_async(fleet, tasks, fipa.stop_signal(stop_event))
 
     result = asyncio.run(main())
     print(json.dumps(result, sort_keys=True), flush=True)

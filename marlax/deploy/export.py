@@ -43,6 +43,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import logging
 import math
 import os
 import pathlib
@@ -215,14 +216,21 @@ def onnx_model(policy: Policy, actor: Any, obs_dim: int) -> Any:
         inputs.append("carry")
         outputs.append("carry_out")
     actor = jax.tree_util.tree_map(jnp.asarray, actor)
-    model = to_onnx(
-        actor_function(policy, actor),
-        specs,
-        model_name="marlax_actor",
-        opset=OPSET,
-        input_names=inputs,
-        output_names=outputs,
-    )
+    # The converter's serialiser warns of every shape constant it leaves untyped; the model is
+    # checked below, so those lines say nothing a user can act on.
+    quiet = logging.getLogger("onnx_ir.serde")
+    level, quiet.level = quiet.level, logging.ERROR
+    try:
+        model = to_onnx(
+            actor_function(policy, actor),
+            specs,
+            model_name="marlax_actor",
+            opset=OPSET,
+            input_names=inputs,
+            output_names=outputs,
+        )
+    finally:
+        quiet.setLevel(level)
     onnx.checker.check_model(model)
     return model
 

@@ -30,7 +30,9 @@ import datetime as dt
 import json
 import logging
 import math
+import signal
 import ssl
+import threading
 import time
 import uuid
 from collections import Counter
@@ -341,3 +343,17 @@ async def _accepts(host: str, port: int, timeout_s: float = 1.0) -> bool:
     with contextlib.suppress(OSError):
         await writer.wait_closed()
     return True
+
+
+def stop_signal(stop_event: threading.Event | None = None) -> asyncio.Event:
+    """An event of the running loop, set by SIGTERM, SIGINT or (from another thread) ``stop_event``:
+    how an agent process learns to shut down in order."""
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(signum, stop.set)
+    if stop_event is not None:
+        threading.Thread(
+            target=lambda: (stop_event.wait(), loop.call_soon_threadsafe(stop.set)), daemon=True
+        ).start()
+    return stop

@@ -29,7 +29,6 @@ import asyncio
 import dataclasses
 import json
 import logging
-import signal
 import sys
 import threading
 import time
@@ -209,15 +208,7 @@ def run(fleet: Fleet, name: str, loop: Loop | None = None, stop_event: threading
         loop, close = make_loop(fleet, name)
 
     async def main() -> None:
-        stop = asyncio.Event()
-        events = asyncio.get_running_loop()
-        for signum in (signal.SIGTERM, signal.SIGINT):
-            events.add_signal_handler(signum, stop.set)
-        if stop_event is not None:
-            threading.Thread(
-                target=lambda: (stop_event.wait(), events.call_soon_threadsafe(stop.set)), daemon=True
-            ).start()
-        await run_async(fleet, name, loop, stop)
+        await run_async(fleet, name, loop, fipa.stop_signal(stop_event))
 
     try:
         asyncio.run(main())

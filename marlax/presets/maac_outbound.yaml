@@ -10,9 +10,11 @@
 # - 3000 episodes instead of 1000: at 1000 the greedy policies reached the landmarks but dithered
 #   outside the 5 px radius (119, 8 and 164 of 200 greedy episodes succeeded).
 # - episodes of at most 200 steps (the world's limit) instead of the grid's 100.
+# own_targets: success needs robot i at target i, the goal the broker assigns it (either pairing
+# counts by default; a policy that swaps targets would never finish its task on the robots).
 env:
   id: base_goal_continuous-v0
-  options: {task: outbound, start_noise: 3.0, move_noise: 1.0}
+  options: {task: outbound, own_targets: true, start_noise: 3.0, move_noise: 1.0}
 algo:
   name: maac
   actor_lr: 0.005

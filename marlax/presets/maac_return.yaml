@@ -7,9 +7,11 @@
 #   critic's robot-to-robot distance paid the actors for following each other.
 # - 8 headings (the diagonals, 10 px) and 6000 episodes: with 4 headings and the shaping, 1 to 3 seeds
 #   of three learned depending on the reward's scale; with 8 every seed did.
+# own_targets: success needs robot i at target i, the goal the broker assigns it (either pairing
+# counts by default; a policy that swaps targets would never finish its task on the robots).
 env:
   id: base_goal_continuous-v0
-  options: {task: return, start_noise: 3.0, move_noise: 1.0, num_headings: 8, progress_reward: 0.2}
+  options: {task: return, own_targets: true, start_noise: 3.0, move_noise: 1.0, num_headings: 8, progress_reward: 0.2}
 algo:
   name: maac
   actor_lr: 0.005

@@ -4,9 +4,11 @@
 # alone PPO never met a success to learn from in 1M steps (uniformly random moves never reach both
 # targets). Value normalisation and lr 1e-3: at lr 3e-4 without it the -1000 collisions swamped the
 # value loss and the policy did not move in 500k steps (benchmarks/deploy_policies.py, docs/deployment.md).
+# own_targets: success needs robot i at target i, the goal the broker assigns it (either pairing
+# counts by default; a policy that swaps targets would never finish its task on the robots).
 env:
   id: base_goal_continuous-v0
-  options: {task: return, start_noise: 3.0, move_noise: 1.0, progress_reward: 0.2}
+  options: {task: return, own_targets: true, start_noise: 3.0, move_noise: 1.0, progress_reward: 0.2}
 algo:
   name: ppo
   num_envs: 16

@@ -37,6 +37,7 @@ def test_preset_resolves_to_documented_world(name):
     world = marlax.make(config.env.id, **config.env.options)
     assert world.task == task
     assert (world.start_noise, world.move_noise) == (START_NOISE, MOVE_NOISE)
+    assert world.own_targets  # robot i must reach target i: the goal the broker assigns it
     # The paper's arena: 10 px moves, 10 px collision and 5 px success radii, the swept collision.
     np.testing.assert_allclose(np.linalg.norm(world.moves, axis=-1), 10.0, rtol=1e-6)
     assert (world.collision_radius, world.success_radius, world.swept) == (10.0, 5.0, True)

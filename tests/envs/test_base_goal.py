@@ -281,6 +281,21 @@ def test_progress_reward_pays_each_px_of_progress_under_the_better_pairing():
         marlax.make("base_goal_continuous-v0", progress_reward=-1.0)
 
 
+def test_own_targets_count_robot_i_at_target_i_only():
+    # Each robot one step from the other's landmark: a success by default, not with own targets.
+    for own, succeeds in ((False, True), (True, False)):
+        env = marlax.make("base_goal_continuous-v0", own_targets=own, progress_reward=0.2)
+        _, _, reward, terminated, _, info = move(env, at(env, [[300, 194], [200, 206]]), [UP, DOWN])
+        assert bool(info["success"]) is succeeds and bool(terminated) is succeeds
+        # The shaping follows the pairing success is judged by: own targets pay for the long way.
+        cost = float(env.target_cost(at(env, [[300, 194], [200, 206]])))
+        expected = np.hypot(100, 6) * 2 if own else 12.0
+        np.testing.assert_allclose(cost, expected, rtol=1e-5)
+    env = marlax.make("base_goal_continuous-v0", own_targets=True)
+    _, _, _, terminated, _, info = move(env, at(env, [[200, 194], [300, 206]]), [UP, DOWN])
+    assert bool(info["success"]) and bool(terminated)
+
+
 def test_noise_moves_robots_off_the_lattice():
     env = bg.BaseGoalContinuous(start_noise=3.0, move_noise=1.0)
     _, state = jax.jit(env.reset)(jax.random.PRNGKey(1))

@@ -73,6 +73,7 @@ class _BaseGoalCore(MultiAgentEnv):
         move_noise: float = 0.0,
         swept: bool = False,
         progress_reward: float = 0.0,
+        own_targets: bool = False,
         goal_option: str = "goals",
         success_option: str = "success_radius",
     ) -> None:
@@ -129,6 +130,7 @@ class _BaseGoalCore(MultiAgentEnv):
         if progress_reward < 0:
             raise MarlaxError(f"{tag}: progress_reward must be at least 0, got {progress_reward:g}")
         self.progress_reward = float(progress_reward)
+        self.own_targets = bool(own_targets)
         feature_size = base_goal_features.SIZES[observation]
         self.spec = EnvSpec(
             name=name,
@@ -161,7 +163,8 @@ class _BaseGoalCore(MultiAgentEnv):
 
         collision = _closest_approach(state.pos, pos, self.swept) < self.collision_radius
         near = self.target_distances(new) < self.success_radius  # [agent, target]
-        success = ((near[0, 0] & near[1, 1]) | (near[0, 1] & near[1, 0])) & ~collision
+        swapped = jnp.asarray(False) if self.own_targets else near[0, 1] & near[1, 0]
+        success = ((near[0, 0] & near[1, 1]) | swapped) & ~collision
         terminated = collision | success
         team = jnp.where(success, self.success_reward, self.step_reward)
         if self.progress_reward > 0:
@@ -180,9 +183,11 @@ class _BaseGoalCore(MultiAgentEnv):
         return self.observe(new), new, reward, terminated, truncated, info
 
     def target_cost(self, state: BaseGoalState) -> jax.Array:
-        """``[]`` the robots' summed distance to the targets under the better of the two pairings."""
+        """``[]`` the robots' summed distance to the targets under the pairing success is judged by:
+        robot ``i`` to target ``i`` with ``own_targets``, else the better of the two pairings."""
         d = self.target_distances(state)
-        return jnp.minimum(d[0, 0] + d[1, 1], d[0, 1] + d[1, 0])
+        own = d[0, 0] + d[1, 1]
+        return own if self.own_targets else jnp.minimum(own, d[0, 1] + d[1, 0])
 
     def target_distances(self, state: BaseGoalState) -> jax.Array:
         """``[2, 2]`` Euclidean distance from robot ``i`` to target ``j``."""
@@ -379,6 +384,7 @@ class BaseGoalContinuous(_BaseGoalCore):
         move_noise: float = 0.0,
         swept_collision: bool = True,
         progress_reward: float = 0.0,
+        own_targets: bool = False,
         observation: str = "table1",
         normalize: bool = True,
         self_first: bool = True,
@@ -403,6 +409,8 @@ class BaseGoalContinuous(_BaseGoalCore):
             swept_collision: check the robots' closest approach during the step; False: only where it ends.
             progress_reward: reward per px the robots' summed distance to the targets shrinks in a step
                 (potential-based shaping; 0, the paper's sparse reward, turns it off).
+            own_targets: success needs robot i at target i (the targets a broker assigns), not either
+                pairing of robots and targets.
             observation: features each robot sees: "position" (4), "table1" (10) or "critic" (3).
             normalize: divide the features (in px) by size.
             self_first: each robot sees itself as the 1st agent; False: both see robot 0 first.
@@ -440,5 +448,6 @@ class BaseGoalContinuous(_BaseGoalCore):
             move_noise=move_noise,
             swept=swept_collision,
             progress_reward=progress_reward,
+            own_targets=own_targets,
             goal_option="landmarks",
         )
