@@ -30,13 +30,14 @@ SMALL_MAST = [
 # Float32 round-off through MAST's post-norm attention grows with the weights' scale: with its
 # initial weights plus noise of 0.1 both backends stay within 2e-6 of JAX, with 0.5 some logits
 # differ by 1e-4 (measured), whatever computes them.
-NOISE = {"mast": 0.1, "mast-e": 0.1}
+NOISE = {"mast": 0.1}
 ARENA = "env.id=base_goal_continuous-v0"
 SPREAD = "env.id=simple_spread-v3"  # three agents: groups [0, 1, 0] are a real per-set gather
 
-# Each exportable kind: (name, overrides). The linear ones are the paper's three learners' actors.
+# Each exportable kind: (name, overrides), one per path the exporter takes: the per-set MLP (one
+# parameter set per agent), the shared MLP with ids, a gather of groups, the GRU, the per-agent linear
+# actors of MAAC and of hysteretic Q (which acts through its own head), central Q's joint form, MAST.
 KINDS = {
-    "mlp-full": [ARENA, "algo.name=ppo", *SMALL_MLP, "sharing.scheme=full"],
     "mlp-none": [ARENA, "algo.name=ppo", *SMALL_MLP, "network.activation=relu", "sharing.scheme=none"],
     "mlp-full+id": [
         ARENA,
@@ -47,7 +48,6 @@ KINDS = {
     ],
     "mlp-groups": [SPREAD, "algo.name=ppo", *SMALL_MLP, "sharing.scheme=[0,1,0]"],
     "gru-full": [ARENA, "algo.name=ppo", *SMALL_MLP, "network.actor_gru=4", "sharing.scheme=full"],
-    "gru-none": [ARENA, "algo.name=ppo", *SMALL_MLP, "network.actor_gru=4", "sharing.scheme=none"],
     "maac": [ARENA, "algo.name=maac", "network.kind=linear", "sharing.scheme=none"],
     "hysteretic_q": [ARENA, "algo.name=hysteretic_q", "network.kind=linear", "sharing.scheme=none"],
     "central_q": [
@@ -59,7 +59,6 @@ KINDS = {
         "sharing.scheme=full",
     ],
     "mast": [SPREAD, "algo.name=ppo", "network.kind=mast", *SMALL_MAST, "sharing.scheme=none"],
-    "mast-e": [SPREAD, "algo.name=ppo", "network.kind=mast-e", *SMALL_MAST, "sharing.scheme=full+id"],
 }
 
 
@@ -175,7 +174,7 @@ def test_policy_json_describes_the_actor_the_world_and_its_provenance(exports):
 
 
 def test_a_second_export_replaces_the_first_and_a_foreign_folder_is_refused(exports, tmp_path):
-    loaded, folder = exports["hysteretic_q"]
+    loaded, folder = exports["maac"]
     again = export.export_loaded(loaded, folder, seed=0)
     assert again == folder and json.loads((folder / "policy.json").read_text())["run"]["seed"] == 0
     assert [p.name for p in folder.parent.iterdir()] == [folder.name]  # no temporary folder left

@@ -36,7 +36,7 @@ def test_mappo_wins_smax_3m_far_more_often_than_a_random_policy():
     """The trained policy and the untrained one (the same network before its first update: its
     0.01-gain output layer makes it uniform over the available actions, to within 1%) play 64
     episodes each in one call of the same compiled evaluator; a win is the step whose
-    ``battle_won`` is 1, so an episode's wins are its mean ``battle_won`` times its length."""
+    ``battle_won`` is 1, an event, so evaluation reports it per episode: 1 where the episode was won."""
     config, _ = runner.resolve(None, MAPPO_3M, seeds=1)
     compiled = runner.compile_learner(config, chunk_updates=config.num_updates)
     state = compiled.start(runner.seed_keys(config, slots=compiled.slots))
@@ -45,7 +45,7 @@ def test_mappo_wins_smax_3m_far_more_often_than_a_random_policy():
     learner = compiled.learner
     both = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[:1], b[:1]]), state.params, untrained)
     res = runner.evaluate_policy(config, learner.env, learner.policy, both, 64, "sample")
-    wins = np.asarray(res["battle_won"] * res["length"])  # [2, 64]: 1 where the episode was won
+    wins = np.asarray(res["battle_won"])  # [2, 64]: 1 where the episode was won (a per-episode rate)
     assert set(np.round(wins, 4).ravel()) <= {0.0, 1.0}
     np.testing.assert_array_equal(np.asarray(res["win_rate"]), np.round(wins))  # the world's episode rate
     trained_rate, random_rate = wins.mean(axis=1)
