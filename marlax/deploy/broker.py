@@ -32,7 +32,6 @@ import argparse
 import asyncio
 import json
 import logging
-import sys
 import threading
 import time
 from collections import Counter
@@ -355,24 +354,16 @@ def run(
 def main(argv: list[str] | None = None) -> int:
     """``python -m marlax.deploy.broker --config FLEET.yaml [--tasks FILE | --episodes N]
     [--xmpp HOST:PORT]``."""
-    from marlax.deploy import fleet as fleet_file
-
     parser = argparse.ArgumentParser(prog="python -m marlax.deploy.broker", description=run.__doc__)
-    parser.add_argument("--config", required=True, type=Path, help="the fleet file (YAML)")
     parser.add_argument("--tasks", type=Path, help="a YAML file of tasks")
     parser.add_argument("--episodes", type=int, help="episodes of outbound, stay, return for every robot")
-    parser.add_argument("--xmpp", help="HOST:PORT of an existing XMPP server, instead of the fleet file's")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(name)s %(levelname)s %(message)s")
-    try:
-        fleet = xmpp.with_xmpp(fleet_file.load(args.config), args.xmpp)
+
+    def start(fleet: Fleet, args: argparse.Namespace) -> None:
         if args.episodes is not None and args.episodes < 1:
             raise MarlaxError(f"--episodes: must be >= 1, got {args.episodes}")
         run(fleet, tasks_file=args.tasks, episodes=args.episodes)
-    except MarlaxError as error:
-        print(f"error: {error}", file=sys.stderr, flush=True)
-        return 2
-    return 0
+
+    return fipa.agent_main(parser, argv, start)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ This module runs on the robots: it imports neither JAX nor anything that does.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import contextlib
 import datetime as dt
@@ -32,12 +33,14 @@ import logging
 import math
 import signal
 import ssl
+import sys
 import threading
 import time
 import uuid
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from spade.agent import Agent
@@ -357,3 +360,22 @@ def stop_signal(stop_event: threading.Event | None = None) -> asyncio.Event:
             target=lambda: (stop_event.wait(), loop.call_soon_threadsafe(stop.set)), daemon=True
         ).start()
     return stop
+
+
+def agent_main(parser: argparse.ArgumentParser, argv: list[str] | None, start: Callable[..., object]) -> int:
+    """An agent process's command line: ``--config`` and ``--xmpp`` beside the agent's own options
+    in ``parser``; ``start(fleet, args)`` runs the agent. A bad fleet file or option is one line on
+    stderr and exit status 2."""
+    from marlax.deploy import fleet as fleet_file
+    from marlax.deploy import xmpp
+
+    parser.add_argument("--config", required=True, type=Path, help="the fleet file (YAML)")
+    parser.add_argument("--xmpp", help="HOST:PORT of an existing XMPP server, instead of the fleet file's")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(name)s %(levelname)s %(message)s")
+    try:
+        start(xmpp.with_xmpp(fleet_file.load(args.config), args.xmpp), args)
+    except MarlaxError as error:
+        print(f"error: {error}", file=sys.stderr, flush=True)
+        return 2
+    return 0

@@ -28,18 +28,14 @@ import argparse
 import asyncio
 import dataclasses
 import json
-import logging
-import sys
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, Protocol
 
 from marlax.deploy import fipa, xmpp
 from marlax.deploy.fleet import Fleet, read_secret
-from marlax.errors import MarlaxError
 
 REMEMBERED = 256  # conversations whose outcome is kept to answer repeated requests
 
@@ -229,20 +225,9 @@ def run(fleet: Fleet, name: str, loop: Loop | None = None, stop_event: threading
 
 def main(argv: list[str] | None = None, loop: Loop | None = None) -> int:
     """``python -m marlax.deploy.robot_agent --config FLEET.yaml --name ROBOT [--xmpp HOST:PORT]``."""
-    from marlax.deploy import fleet as fleet_file
-
     parser = argparse.ArgumentParser(prog="python -m marlax.deploy.robot_agent", description=run.__doc__)
-    parser.add_argument("--config", required=True, type=Path, help="the fleet file (YAML)")
     parser.add_argument("--name", required=True, help="which robot of the fleet file")
-    parser.add_argument("--xmpp", help="HOST:PORT of an existing XMPP server, instead of the fleet file's")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(name)s %(levelname)s %(message)s")
-    try:
-        run(xmpp.with_xmpp(fleet_file.load(args.config), args.xmpp), args.name, loop=loop)
-    except MarlaxError as error:
-        print(f"error: {error}", file=sys.stderr, flush=True)
-        return 2
-    return 0
+    return fipa.agent_main(parser, argv, lambda fleet, args: run(fleet, args.name, loop=loop))
 
 
 if __name__ == "__main__":
