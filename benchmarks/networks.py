@@ -10,7 +10,8 @@ entities from ``B`` random resets. The figure is the median seconds of ``--calls
 divided by ``B * N``: microseconds per agent-step. Contenders alternate within each ``N``
 (round robin, ``--repeats`` rounds); the first call, compilation included, is untimed and
 reported as ``first_call_s``. A kind that refuses the world (a grid-only kind, say) is listed
-under ``skipped`` with its one-line reason.
+under ``skipped`` with its one-line reason. ``--variants`` adds contenders with options, each
+named ``KIND[key=value]`` (the default: the graph kinds with their neighbours capped at 8).
 
     python benchmarks/networks.py
 """
@@ -27,9 +28,25 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 
-def runner(kind: str, num_agents: int, batch: int, calls: int) -> tuple[Callable[[], None], int]:
-    """A callable running ``calls`` forward+backward passes of ``kind`` on ``batch`` steps, and the
-    kind's parameter count."""
+def parse_variants(text: str) -> dict[str, tuple[str, dict[str, int | float]]]:
+    """``"gnn:neighbours=8"`` -> ``{"gnn[neighbours=8]": ("gnn", {"neighbours": 8})}``, one per item."""
+    variants: dict[str, tuple[str, dict[str, int | float]]] = {}
+    for item in filter(None, text.split(",")):
+        kind, _, assignments = item.partition(":")
+        options = {}
+        for assignment in filter(None, assignments.split(";")):
+            key, _, value = assignment.partition("=")
+            options[key] = float(value) if "." in value else int(value)
+        label = ";".join(f"{k}={v}" for k, v in options.items())
+        variants[f"{kind}[{label}]"] = (kind, options)
+    return variants
+
+
+def runner(
+    kind: str, num_agents: int, batch: int, calls: int, options: dict | None = None
+) -> tuple[Callable[[], None], int]:
+    """A callable running ``calls`` forward+backward passes of ``kind`` (with network ``options``)
+    on ``batch`` steps, and the kind's parameter count."""
     import jax
     import jax.numpy as jnp
 
@@ -37,7 +54,7 @@ def runner(kind: str, num_agents: int, batch: int, calls: int) -> tuple[Callable
     import marlax.policy
 
     env = marlax.make("simple_spread-v3", num_agents=num_agents)
-    policy = marlax.policy.make(env, network=kind, sharing="full")
+    policy = marlax.policy.make(env, network=kind, sharing="full", **(options or {}))
     params = policy.init(jax.random.PRNGKey(0))
     obs, state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), batch))  # [B, N, D]
     entities = jax.vmap(env.entities)(state) if policy.needs_entities else None
@@ -62,6 +79,11 @@ def main() -> None:
     parser.add_argument(
         "--kinds", default="all", help="comma-separated network kinds (all: every registered)"
     )
+    parser.add_argument(
+        "--variants",
+        default="gnn:neighbours=8,egnn:neighbours=8,e2gn2:neighbours=8",
+        help="extra contenders KIND:key=value;key=value, comma-separated (empty: none)",
+    )
     parser.add_argument("--agents", default="3,10,30,100", help="team sizes N")
     parser.add_argument("--agent-steps", type=int, default=600, help="agent-steps per call (B = this // N)")
     parser.add_argument("--calls", type=int, default=3, help="forward+backward calls per timed repeat")
@@ -78,6 +100,8 @@ def main() -> None:
     kinds = (
         registered if args.kinds == "all" else common.parse_choices(parser, args.kinds, registered, "kinds")
     )
+    contenders = {kind: (kind, {}) for kind in kinds} | parse_variants(args.variants)
+    kinds = list(contenders)
     load_start, ticks_start = common.load_average(), common.cpu_ticks()
     results: dict[str, dict] = {kind: {} for kind in kinds}
     skipped: dict[str, str] = {}
@@ -90,7 +114,8 @@ def main() -> None:
             if kind in skipped:
                 continue
             try:
-                runs[kind], sizes[kind] = runner(kind, n, batch, args.calls)
+                base, options = contenders[kind]
+                runs[kind], sizes[kind] = runner(base, n, batch, args.calls, options)
             except MarlaxError as err:
                 skipped[kind] = str(err)
                 continue
@@ -130,7 +155,8 @@ def main() -> None:
             "calls": args.calls,
             "repeats": args.repeats,
             "sharing": "full",
-            "options": "each kind's defaults",
+            "options": "each kind's defaults; KIND[key=value] with those options",
+            "variants": args.variants,
         },
         "machine": common.machine(),
         "load_average_start": load_start,

@@ -1,7 +1,8 @@
 """E(n)-equivariant graph networks for the particle worlds: ``egnn`` and ``e2gn2``.
 
 Both run over the graph of agents and entities that :mod:`marlax.networks.graph` builds (every
-present entity sends to every other within ``radius``; 0: all) and carry two channels per node:
+present entity sends to every other within ``radius``, 0: all; or, with ``neighbours = k``, only
+to its ``k`` nearest of those) and carry two channels per node:
 invariant features ``h_i [H]`` and a vector ``x_i [2]``. Inputs:
 
 * ``x_i^0 = p_i - p_bar``: the entity's position relative to the centroid ``p_bar`` of the present
@@ -66,9 +67,21 @@ import numpy as np
 
 from marlax.envs.core import Entities
 from marlax.errors import MarlaxError
-from marlax.fields import check, doc
+from marlax.fields import doc
 from marlax.networks.base import NetworkInputs, Params
-from marlax.networks.graph import EdgeMLP, NodeUpdate, adjacency, entity_kinds, neighbour_weights, node_inputs
+from marlax.networks.graph import (
+    NEIGHBOURS_DEFAULT,
+    NEIGHBOURS_DOC,
+    EdgeMLP,
+    NodeUpdate,
+    adjacency,
+    check_graph,
+    entity_kinds,
+    gather,
+    nearest,
+    neighbour_weights,
+    node_inputs,
+)
 from marlax.networks.mlp import ACTIVATIONS, Dense
 from marlax.networks.team import TeamNetwork
 from marlax.registry import NETWORKS
@@ -109,6 +122,7 @@ class EquivariantGraph(nn.Module):
     activation: str = "tanh"
     velocity: bool = True
     reads: int = 0
+    neighbours: int = 0
 
     @nn.compact
     def __call__(self, z: jax.Array, entities: Entities) -> tuple[jax.Array, jax.Array]:
@@ -123,11 +137,16 @@ class EquivariantGraph(nn.Module):
             present.sum(-2, keepdims=True), 1
         )
         x = (entities.pos - centroid) * present  # [..., E, 2]; absent entities send nothing anyway
-        weights = neighbour_weights(adjacency(entities, self.radius))  # [..., E, E], C on the edges
+        if self.neighbours:  # [..., E, K] each: the k nearest senders, C on the real edges
+            index, weights = nearest(entities, self.radius, self.neighbours)
+        else:  # [..., E, E], C on the edges
+            index, weights = None, neighbour_weights(adjacency(entities, self.radius))
         for layer in range(self.layers):
-            rel = x[..., :, None, :] - x[..., None, :, :]  # [..., E(i), E(j), 2]: x_i - x_j
+            senders = x[..., None, :, :] if index is None else gather(x, index)
+            rel = x[..., :, None, :] - senders  # [..., E(i), E|K(j), 2]: x_i - x_j
             d2 = jnp.sum(rel * rel, axis=-1, keepdims=True)
-            m = EdgeMLP(self.hidden, self.activation, name=f"message_{layer}")(h, d2)  # [..., E, E, H]
+            message = EdgeMLP(self.hidden, self.activation, name=f"message_{layer}")
+            m = message(h, d2, index)  # [..., E, E|K, H]
             # A small last layer for phi_x (as Satorras et al.'s code does) keeps early updates gentle.
             coef = Scalar(self.hidden, 0.01, self.activation, name=f"phi_x_{layer}")(m)  # [..., E, E, 1]
             update = jnp.einsum("...ij,...ijc->...ic", weights, rel * coef)
@@ -198,11 +217,10 @@ class EGNNConfig:
     observation_features: bool = doc(
         False, "agents' invariant inputs also read the actor's / critic's input (equivariant only if it is)"
     )
+    neighbours: int = doc(NEIGHBOURS_DEFAULT, NEIGHBOURS_DOC)
 
     def __post_init__(self) -> None:
-        check(self.hidden >= 1, f"network.hidden must be >= 1, got {self.hidden}")
-        check(self.layers >= 1, f"network.layers must be >= 1, got {self.layers}")
-        check(self.radius >= 0, f"network.radius must be >= 0 (0: every entity), got {self.radius}")
+        check_graph(self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -237,6 +255,7 @@ def _builder(variant: str):
             radius=options.radius,
             activation=options.activation,
             velocity=options.velocity,
+            neighbours=options.neighbours,
         )
         ids = n if inputs.assignment.agent_id else 0  # the one-hot id the policy appends is invariant
         actor_reads = inputs.obs_dim if options.observation_features else ids

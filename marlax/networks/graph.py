@@ -15,14 +15,25 @@ rounds of message passing computes, for every edge ``j -> i`` of the graph,
 
 with ``phi_e`` and ``phi_h`` one-hidden-layer MLPs of width ``hidden`` and ``N(i)`` the present
 entities other than ``i`` within ``radius`` of it (the communication radius, in the world's own
-coordinates; 0: every entity). The agents' final features ``[..., N, hidden]`` go to the team
-network's per-set heads (:class:`~marlax.networks.team.TeamNetwork`), so every sharing scheme
-applies to the heads. The observation paper names its GNN without defining it; this is the
-message-passing network of Gilmer et al. (2017) with relative positions on the edges, chosen so
-that a GNN that ignores the graph reduces to the MLP on the same observation. Means over the
-neighbours (not sums) keep the features' scale independent of the number of entities.
+coordinates; 0: every entity), or with ``neighbours = k`` only the ``k`` nearest of those. The
+agents' final features ``[..., N, hidden]`` go to the team network's per-set heads
+(:class:`~marlax.networks.team.TeamNetwork`), so every sharing scheme applies to the heads. The
+observation paper names its GNN without defining it; this is the message-passing network of Gilmer
+et al. (2017) with relative positions on the edges, chosen so that a GNN that ignores the graph
+reduces to the MLP on the same observation. Means over the neighbours (not sums) keep the features'
+scale independent of the number of entities.
 
-The helpers here (kinds, adjacency, neighbour means, edge MLPs) are shared with
+Two ways to build the graph, the same equations on both:
+
+* all pairs (``neighbours = 0``, the default and the papers' graph): messages on a dense
+  ``[E, E]`` grid, masked by the adjacency; its cost per entity grows with ``E``;
+* the ``k`` nearest (``neighbours = k``): each entity's ``k`` nearest senders within ``radius`` are
+  found on the positions alone (``lax.top_k`` over ``[E, E]`` squared distances, 2 numbers per
+  pair) and the message MLPs run on the gathered ``[E, k]`` pairs only, so their cost per entity
+  stays flat as the team grows. With ``k`` at least ``E - 1`` it is the all-pairs graph (tested
+  to float rounding: the sums run in another order). Ties in distance go to the lower index.
+
+The helpers here (kinds, adjacency, neighbourhoods, gathers, edge MLPs) are shared with
 :mod:`marlax.networks.egnn`.
 """
 
@@ -77,6 +88,23 @@ def neighbour_weights(edges: jax.Array) -> jax.Array:
     return edges / jnp.maximum(edges.sum(axis=-1, keepdims=True), 1.0)
 
 
+def nearest(entities: Entities, radius: float, k: int) -> tuple[jax.Array, jax.Array]:
+    """The ``k`` nearest senders of every entity: indices ``[..., E, K]`` and weights ``[..., E, K]``
+    (``1 / |N(i)|`` on real edges, 0 on the slots of an entity with fewer than ``k`` neighbours),
+    ``K = min(k, E)``; the neighbours are those of :func:`adjacency` with the same ``radius``."""
+    edges = adjacency(entities, radius)  # [..., E, E]
+    rel = entities.pos[..., None, :, :] - entities.pos[..., :, None, :]
+    score = jnp.where(edges, -jnp.sum(rel * rel, axis=-1), -jnp.inf)
+    top, index = jax.lax.top_k(score, min(k, edges.shape[-1]))  # nearest first
+    valid = (top > -jnp.inf).astype(jnp.float32)
+    return index, valid / jnp.maximum(valid.sum(axis=-1, keepdims=True), 1.0)
+
+
+def gather(x: jax.Array, index: jax.Array) -> jax.Array:
+    """``x [..., E, F]`` at the senders ``index [..., E, K]``: ``[..., E, K, F]``."""
+    return jnp.take_along_axis(x[..., None, :, :], index[..., None], axis=-2)
+
+
 def node_inputs(
     entities: Entities, num_kinds: int, num_agents: int, agent_inputs: jax.Array | None, velocity: str
 ) -> jax.Array:
@@ -99,9 +127,27 @@ def node_inputs(
     return jnp.concatenate([p.astype(jnp.float32) for p in parts], axis=-1)
 
 
+NEIGHBOURS_DEFAULT = 0
+NEIGHBOURS_DOC = (
+    "each entity hears only its k nearest within the radius, gathered, so the cost per agent stays flat "
+    "as the team grows (0: every entity, the all-pairs graph)"
+)
+
+
+def check_graph(options: object) -> None:
+    """The checks every graph kind's section shares (``hidden``, ``layers``, ``radius``, ``neighbours``)."""
+    hidden, layers = options.hidden, options.layers  # type: ignore[attr-defined]
+    radius, neighbours = options.radius, options.neighbours  # type: ignore[attr-defined]
+    check(hidden >= 1, f"network.hidden must be >= 1, got {hidden}")
+    check(layers >= 1, f"network.layers must be >= 1, got {layers}")
+    check(radius >= 0, f"network.radius must be >= 0 (0: every entity), got {radius}")
+    check(neighbours >= 0, f"network.neighbours must be >= 0 (0: every entity), got {neighbours}")
+
+
 class EdgeMLP(nn.Module):
     """``phi([h_i, h_j, e_ij])`` for every pair: ``h [..., E, H]``, ``e [..., E, E, G]`` ->
-    ``[..., E, E, width]``, one hidden layer.
+    ``[..., E, E, width]``, one hidden layer; with ``index [..., E, K]`` (the senders of
+    :func:`nearest`) only those pairs: ``e [..., E, K, G]`` -> ``[..., E, K, width]``.
 
     The first layer's product with the concatenation is written as the sum of three products,
     ``W_a h_i + W_b h_j + W_c e_ij``, so the node terms cost ``E`` rows each instead of ``E^2``.
@@ -111,13 +157,14 @@ class EdgeMLP(nn.Module):
     activation: str = "tanh"
 
     @nn.compact
-    def __call__(self, h: jax.Array, edge: jax.Array) -> jax.Array:
+    def __call__(self, h: jax.Array, edge: jax.Array, index: jax.Array | None = None) -> jax.Array:
         act = ACTIVATIONS[self.activation]
         init = nn.initializers.orthogonal(np.sqrt(2))
         receiver = Dense(self.width, kernel_init=init, name="receiver")(h)  # [..., E, W]
         sender = Dense(self.width, kernel_init=init, use_bias=False, name="sender")(h)
-        pair = Dense(self.width, kernel_init=init, use_bias=False, name="edge")(edge)  # [..., E, E, W]
-        x = act(receiver[..., :, None, :] + sender[..., None, :, :] + pair)
+        senders = sender[..., None, :, :] if index is None else gather(sender, index)  # [..., E, E|K, W]
+        pair = Dense(self.width, kernel_init=init, use_bias=False, name="edge")(edge)  # [..., E, E|K, W]
+        x = act(receiver[..., :, None, :] + senders + pair)
         return act(Dense(self.width, kernel_init=init, name="out")(x))
 
 
@@ -148,6 +195,7 @@ class MessagePassing(nn.Module):
     radius: float = 0.0
     activation: str = "tanh"
     observation_features: bool = True
+    neighbours: int = 0
 
     @nn.compact
     def __call__(self, x: jax.Array, entities: Entities) -> jax.Array:
@@ -155,12 +203,17 @@ class MessagePassing(nn.Module):
         z = x if self.observation_features else None
         nodes = node_inputs(entities, self.num_kinds, self.num_agents, z, "vector")
         h = act(Dense(self.hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)), name="embed")(nodes))
-        weights = neighbour_weights(adjacency(entities, self.radius))  # [..., E, E]
-        rel = entities.pos[..., None, :, :] - entities.pos[..., :, None, :]  # [..., E(i), E(j), 2] x_j - x_i
+        pos = entities.pos
+        if self.neighbours:
+            index, weights = nearest(entities, self.radius, self.neighbours)  # [..., E, K] each
+            rel = gather(pos, index) - pos[..., :, None, :]  # [..., E(i), K(j), 2] x_j - x_i
+        else:
+            index, weights = None, neighbour_weights(adjacency(entities, self.radius))  # [..., E, E]
+            rel = pos[..., None, :, :] - pos[..., :, None, :]  # [..., E(i), E(j), 2] x_j - x_i
         dist = jnp.sqrt(jnp.sum(rel * rel, axis=-1, keepdims=True) + 1e-12)
         edge = jnp.concatenate([rel, dist], axis=-1)
         for layer in range(self.layers):
-            messages = EdgeMLP(self.hidden, self.activation, name=f"message_{layer}")(h, edge)
+            messages = EdgeMLP(self.hidden, self.activation, name=f"message_{layer}")(h, edge, index)
             aggregated = jnp.einsum("...ij,...ijh->...ih", weights, messages)
             h = NodeUpdate(self.activation, name=f"update_{layer}")(h, aggregated)
         return h[..., : self.num_agents, :]
@@ -180,11 +233,10 @@ class GNNConfig:
     observation_features: bool = doc(
         True, "agent nodes also read the agent's actor or critic input (its observation or the global state)"
     )
+    neighbours: int = doc(NEIGHBOURS_DEFAULT, NEIGHBOURS_DOC)
 
     def __post_init__(self) -> None:
-        check(self.hidden >= 1, f"network.hidden must be >= 1, got {self.hidden}")
-        check(self.layers >= 1, f"network.layers must be >= 1, got {self.layers}")
-        check(self.radius >= 0, f"network.radius must be >= 0 (0: every entity), got {self.radius}")
+        check_graph(self)
 
 
 def build(options: GNNConfig, inputs: NetworkInputs) -> TeamNetwork:

@@ -46,7 +46,8 @@ def moved(entities, rot: jax.Array, shift: jax.Array):
 
 
 @pytest.mark.parametrize(
-    "kind, options", [("egnn", {}), ("e2gn2", {}), ("e2gn2", {"radius": 1.0, "layers": 3})]
+    "kind, options",
+    [("egnn", {}), ("e2gn2", {}), ("e2gn2", {"radius": 1.0, "layers": 3}), ("egnn", {"neighbours": 2})],
 )
 def test_rotating_and_translating_the_scene_rotates_movement_and_keeps_invariants(kind, options):
     env = marlax.make("simple_spread-v3")
@@ -130,6 +131,38 @@ def test_gnn_mixes_agents_and_its_radius_cuts_distant_entities():
         logits = apply(params, obs, near)[0]
         assert np.array_equal(logits, apply(params, obs, far_moved)[0]) == cut
         assert not np.allclose(logits[0], apply(params, obs, agent_moved)[0][0])
+
+
+@pytest.mark.parametrize("kind", ["gnn", "egnn", "e2gn2"])
+@pytest.mark.parametrize("radius", [0.0, 0.8])
+def test_the_k_nearest_graph_is_the_dense_graph_when_k_covers_every_entity(kind, radius):
+    """Six entities: k = 5 (every other entity) and k = 9 (more slots than entities) give the
+    all-pairs outputs to float rounding, with or without a radius; k = 2 gives others."""
+    env = marlax.make("simple_spread-v3")
+    obs, entities = scene(env, 4)
+    logits, values = {}, {}
+    for k in (0, 2, 5, 9):
+        policy = marlax.policy.make(env, network=kind, hidden=16, radius=radius, neighbours=k)
+        params = policy.init(jax.random.PRNGKey(0))  # the same parameters whatever k
+        logits[k], values[k] = outputs(policy)(params, obs, entities)
+    for k in (5, 9):
+        np.testing.assert_allclose(logits[k], logits[0], atol=1e-5)
+        np.testing.assert_allclose(values[k], values[0], atol=1e-5)
+    assert not np.allclose(logits[2], logits[0], atol=1e-3)
+
+
+def test_the_k_nearest_senders_are_the_nearest_within_the_radius():
+    from marlax.networks.graph import nearest
+
+    env = marlax.make("simple_spread-v3")
+    _, entities = scene(env, 0)
+    pos = jnp.asarray([[0.0, 0.0], [0.5, 0.0], [0.0, 0.2], [3.0, 0.0], [0.0, -0.9], [2.9, 0.1]])
+    index, weights = nearest(entities.replace(pos=pos), 1.0, 2)
+    assert index[0].tolist() == [2, 1] and np.allclose(weights[0], 0.5)
+    assert index[3].tolist()[0] == 5 and np.allclose(weights[3], [1.0, 0.0])  # one neighbour in range
+    absent = entities.replace(pos=pos, present=entities.present.at[2].set(False))
+    index, weights = nearest(absent, 0.0, 2)
+    assert 2 not in index[0].tolist() and np.all(weights[2] == 0)  # an absent entity hears nothing
 
 
 def test_tile_embedding_reads_codes_as_categories():
