@@ -90,6 +90,7 @@ LEARNERS = Registry(
         "marlax.algos.linear_q",
         "marlax.algos.maac",
         "marlax.algos.teams",
+        "marlax.algos.mat",
     ),
 )
 NETWORKS = Registry(
@@ -102,5 +103,6 @@ NETWORKS = Registry(
         "marlax.networks.graph",
         "marlax.networks.egnn",
         "marlax.networks.tile_embedding",
+        "marlax.networks.mat",
     ),
 )

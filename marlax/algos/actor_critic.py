@@ -369,9 +369,9 @@ class ActorCritic:
         return scan_updates(self.update, runner, active, self.chunk_updates)
 
     def _values(
-        self, critic_params: Any, critic_in: jax.Array, norm: ValueNorm, entities: Entities | None = None
+        self, params: Any, critic_in: jax.Array, norm: ValueNorm, entities: Entities | None = None
     ) -> jax.Array:
-        raw = self.policy.value(critic_params, critic_in, entities)
+        raw = self.policy.values(params, critic_in, entities)
         return norm.denormalize(raw) if self.algo.normalize_values else raw
 
     def _carry(self, runner: ActorCriticState) -> jax.Array:
@@ -396,8 +396,9 @@ class ActorCritic:
             entities = self._entities(env_state)
             cin = policy.critic_input(obs, self.vec.global_state(env_state))
             start_carry = actor_carry
-            out, log_std, actor_carry = policy.step(params["actor"], obs, actor_carry, first, entities)
-            action, log_prob = policy.sample_with_noise(out, log_std, mask, noise)
+            action, log_prob, actor_carry = policy.sample_step(
+                params["actor"], obs, actor_carry, first, mask, noise, entities
+            )
             env_action = jnp.clip(action, space.low, space.high) if isinstance(space, Box) else action
             next_obs, env_state, reward, terminated, truncated, info = self.vec.step(
                 step_key, env_state, env_action
@@ -435,7 +436,7 @@ class ActorCritic:
         actor_carry = actor_carry if policy.recurrent else None
         # The critic does not act, so its values of the whole rollout come from one batched call
         # (one large matmul per layer) instead of T small ones inside the loop.
-        values = self._values(params["critic"], batch.critic_in, runner.value_norm, batch.entities)
+        values = self._values(params, batch.critic_in, runner.value_norm, batch.entities)
         batch = batch.replace(value=values)
         return runner.replace(obs=obs, env_state=env_state, carry=actor_carry, first=first), batch
 
@@ -444,9 +445,9 @@ class ActorCritic:
         algo = self.algo
         lam = algo.lam
         last_cin = self.policy.critic_input(runner.obs, self.vec.global_state(runner.env_state))
-        critic = runner.params["critic"]
-        last_value = self._values(critic, last_cin, runner.value_norm, self._entities(runner.env_state))
-        final_value = self._values(critic, batch.final_critic_in, runner.value_norm, batch.final_entities)
+        params = runner.params
+        last_value = self._values(params, last_cin, runner.value_norm, self._entities(runner.env_state))
+        final_value = self._values(params, batch.final_critic_in, runner.value_norm, batch.final_entities)
         next_value = jnp.concatenate([batch.value[1:], last_value[None]], axis=0)
         done = jnp.logical_or(batch.terminated, batch.truncated)[..., None]
         bootstrap = jnp.where(batch.terminated[..., None], 0.0, final_value)
@@ -463,6 +464,10 @@ class ActorCritic:
         )
         return adv, adv + batch.value
 
+    def value_error(self, error: jax.Array) -> jax.Array:
+        """The value loss of each error ``V - target`` before ``algo.value_loss``'s scale: its square."""
+        return error**2
+
     def loss(self, params, norm: ValueNorm, mb: Sample, carry: jax.Array | None = None):
         """Policy, value and entropy loss on a minibatch ``[M, N, ...]``, or on whole
         rollouts ``[T, M, N, ...]`` replayed from their starting actor state ``carry [M, N, H]``."""
@@ -470,17 +475,20 @@ class ActorCritic:
         policy = self.policy
         adv, target = mb.advantage, mb.target
         if mb.first is None:
-            out, log_std = policy.action_params(params["actor"], mb.obs, mb.entities)
-        elif mb.carry is not None:  # one step from the stored state
-            out, log_std, _ = policy.step(params["actor"], mb.obs, mb.carry, mb.first, mb.entities)
+            log_prob, entropy = policy.evaluate_actions(
+                params["actor"], mb.obs, mb.mask, mb.action, mb.entities
+            )
         else:
-            out, log_std = policy.sequence_params(params["actor"], mb.obs, carry, mb.first, mb.entities)
-        log_prob, entropy = policy.log_prob_entropy(out, log_std, mb.mask, action=mb.action)
+            if mb.carry is not None:  # one step from the stored state
+                out, log_std, _ = policy.step(params["actor"], mb.obs, mb.carry, mb.first, mb.entities)
+            else:
+                out, log_std = policy.sequence_params(params["actor"], mb.obs, carry, mb.first, mb.entities)
+            log_prob, entropy = policy.log_prob_entropy(out, log_std, mb.mask, action=mb.action)
         reduce = functools.partial(reduce_agents, how=algo.agent_loss)  # [..., N] -> []
         value_scale = 0.5 if algo.value_loss == "half_squared" else 1.0
         entropy = reduce(entropy)
         critic_in = policy.critic_input(mb.obs) if mb.critic_in is None else mb.critic_in
-        value = policy.value(params["critic"], critic_in, mb.entities)
+        value = policy.values(params, critic_in, mb.entities)
         old_value = mb.value
         if algo.normalize_values:
             target, old_value = norm.normalize(target), norm.normalize(old_value)
@@ -492,12 +500,12 @@ class ActorCritic:
             policy_loss = -reduce(jnp.minimum(ratio * adv, clipped * adv))
             value_clipped = old_value + jnp.clip(value - old_value, -algo.clip_eps, algo.clip_eps)
             value_loss = value_scale * reduce(
-                jnp.maximum((value - target) ** 2, (value_clipped - target) ** 2)
+                jnp.maximum(self.value_error(value - target), self.value_error(value_clipped - target))
             )
             approx_kl = ((ratio - 1.0) - (log_prob - mb.log_prob)).mean()
         else:
             policy_loss = -reduce(log_prob * jax.lax.stop_gradient(adv))
-            value_loss = value_scale * reduce((value - target) ** 2)
+            value_loss = value_scale * reduce(self.value_error(value - target))
             approx_kl = jnp.zeros(())
         total = policy_loss + algo.vf_coef * value_loss - algo.ent_coef * entropy
         return total, {
@@ -593,8 +601,11 @@ class ActorCritic:
         return runner, metrics
 
 
-def build(config: Any, env: MultiAgentEnv, placement: Placement | None = None) -> ActorCritic:
-    """The learner for ``config`` on world ``env`` (see :mod:`marlax.algos.base`).
+def build(
+    config: Any, env: MultiAgentEnv, placement: Placement | None = None, learner: type = ActorCritic
+) -> ActorCritic:
+    """The learner for ``config`` on world ``env`` (see :mod:`marlax.algos.base`); ``learner``: the
+    :class:`ActorCritic` class (a subclass changes parts of the loss, as MAT's does).
 
     ``placement.data_axis``/``data_shards``: train one seed data-parallel over that
     ``shard_map`` axis, each shard with ``num_envs / data_shards`` environments;
@@ -617,7 +628,7 @@ def build(config: Any, env: MultiAgentEnv, placement: Placement | None = None) -
         sync_axis=placement.seed_axis,
         final_entities=policy.needs_entities,
     )
-    return ActorCritic(
+    return learner(
         config, env, policy, vec, tx, config.chunk_updates, placement.data_axis, placement.data_shards
     )
 

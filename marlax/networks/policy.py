@@ -159,6 +159,13 @@ class Policy:
         """``critic_in [..., N, C]`` (from :meth:`critic_input`) -> values ``[..., N]``."""
         return self.network.critic(critic_params, critic_in, entities)
 
+    def values(
+        self, params: dict[str, Params], critic_in: jax.Array, entities: Entities | None = None
+    ) -> jax.Array:
+        """Values ``[..., N]`` from the whole parameters ``{"actor", "critic"}``: :meth:`value` of the
+        critic's, unless the network's critic reads the actor's parameters too (MAT's encoder)."""
+        return self.value(params["critic"], critic_in, entities)
+
     def apply(
         self,
         params: dict[str, Params],
@@ -182,7 +189,7 @@ class Policy:
             first = jnp.ones(lead, bool) if first is None else first
         first = jnp.zeros(lead, bool) if first is None else first
         out, log_std, carry = self.step(params["actor"], obs, carry, first, entities)
-        value = self.value(params["critic"], self.critic_input(obs, state), entities)
+        value = self.values(params, self.critic_input(obs, state), entities)
         return PolicyOutput(self.distribution(out, log_std, mask), out, value, carry)
 
     def distribution(
@@ -247,6 +254,36 @@ class Policy:
             action = jnp.argmax(masked_logits(out, mask) + noise, axis=-1).astype(jnp.int32)
         return action, self.log_prob_entropy(out, log_std, mask, action)[0]
 
+    def sample_step(
+        self,
+        actor_params: Params,
+        obs: jax.Array,
+        carry: jax.Array,
+        first: jax.Array,
+        mask: jax.Array | None,
+        noise: jax.Array,
+        entities: Entities | None = None,
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """One actor step that samples with :meth:`sampling_noise` ``[..., N, A]``: actions ``[..., N]``
+        (or ``[..., N, A]``), their log-probabilities ``[..., N]`` and the next ``carry`` (an
+        autoregressive policy samples agent by agent inside; this one samples all agents at once)."""
+        out, log_std, carry = self.step(actor_params, obs, carry, first, entities)
+        action, log_prob = self.sample_with_noise(out, log_std, mask, noise)
+        return action, log_prob, carry
+
+    def evaluate_actions(
+        self,
+        actor_params: Params,
+        obs: jax.Array,
+        mask: jax.Array | None,
+        action: jax.Array,
+        entities: Entities | None = None,
+    ) -> tuple[jax.Array, jax.Array]:
+        """``log pi(action)`` and the entropy ``[..., N]`` of a feed-forward actor's distributions for
+        ``obs [..., N, D]`` (an autoregressive policy conditions agent ``i`` on ``action[..., :i]``)."""
+        out, log_std = self.action_params(actor_params, obs, entities)
+        return self.log_prob_entropy(out, log_std, mask, action)
+
     def act(
         self,
         actor_params: Params,
@@ -289,7 +326,8 @@ def build(env: MultiAgentEnv, network: Any, assignment: Assignment, centralised:
     check = getattr(net, "check_sharing", None)
     if check is not None:
         check(assignment)
-    return Policy(net, assignment, spec.action_dim, not spec.discrete, centralised)
+    policy_class = getattr(net, "policy_class", Policy)  # a network that acts its own way (MAT)
+    return policy_class(net, assignment, spec.action_dim, not spec.discrete, centralised)
 
 
 CRITICS = ("independent", "centralised")
