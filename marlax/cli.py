@@ -189,6 +189,32 @@ def presets() -> None:
     Console().print(table)
 
 
+demos_app = typer.Typer(help="Demonstrations for the backward curriculum (docs/curriculum.md).")
+app.add_typer(demos_app, name="demos")
+
+
+@demos_app.command("record")
+def demos_record(
+    target: Annotated[str, typer.Argument(help="an environment id or a preset (its world)")],
+    by: Annotated[str, typer.Option(help="'script' (the world's demonstration script) or a run directory")],
+    out: Annotated[str, typer.Option(help="the demonstrations file to write (.npz)")],
+    episodes: Annotated[int, typer.Option(min=1, help="episodes to record")] = 64,
+    option: Annotated[
+        list[str] | None, typer.Option("--option", help="a world option: KEY=VALUE (repeatable)")
+    ] = None,
+    seed: Annotated[int, typer.Option(min=0, help="seed of the recorded episodes")] = 0,
+    greedy: Annotated[bool, typer.Option(help="a run's most likely action instead of sampling")] = False,
+    seed_index: Annotated[int, typer.Option(min=0, help="which of a run's seeds plays")] = 0,
+) -> None:
+    """Record demonstrations of a world, played by its script or by a trained run."""
+    import json
+
+    from marlax.experiment.demos import record
+
+    summary = record(target, by, episodes, out, option, seed=seed, greedy=greedy, seed_index=seed_index)
+    typer.echo(json.dumps(summary))
+
+
 register_study_commands(app)
 register_deploy_commands(app)
 

@@ -210,6 +210,25 @@ class MultiAgentEnv:
         """Draw one frame of ``state`` on a matplotlib ``ax``."""
         raise TypeError(f"{type(self).__name__} has no renderer")
 
+    goal_tolerance: float = 0.0
+    """A state at most this far from the goal (:meth:`distance_to_goal`) has reached it."""
+    demo_script: str = ""
+    """The script (:data:`marlax.envs.scripted.SCRIPTS`) that records this world's demonstrations."""
+
+    def distance_to_goal(self, state: Any) -> jax.Array:
+        """``[]`` float32, at least 0: how far ``state`` is from the world's goal (0 when reached);
+        backward curricula (:mod:`marlax.curriculum`) weigh and order start states by it."""
+        raise MarlaxError(
+            f"{self.spec.name} offers no curriculum: it defines no distance of a state to its goal"
+        )
+
+    def start_from(self, state: Any) -> tuple[jax.Array, Any]:
+        """``(obs [N, D], state)``: an episode that starts in a given (recorded or built) ``state``,
+        its step count set to 0: the reset into a state that backward curricula start from."""
+        raise MarlaxError(
+            f"{self.spec.name} offers no curriculum: it cannot start an episode in a given state"
+        )
+
     @property
     def unwrapped(self) -> MultiAgentEnv:
         return self

@@ -92,6 +92,18 @@ def _flee(key, env, obs, mask, entities):
     return flee_actions(env, entities)
 
 
+def _collect(key, env, obs, mask, entities):
+    from marlax.envs.grid.lbf_script import collect_actions
+
+    return collect_actions(key, env, mask, entities)
+
+
+def _cover(key, env, obs, mask, entities):
+    from marlax.envs.particle.spread_script import cover_actions
+
+    return cover_actions(env, entities)
+
+
 @dataclasses.dataclass(frozen=True)
 class Script:
     """A fixed policy: its actor and whether it reads the world's entities."""
@@ -104,6 +116,14 @@ class Script:
 SCRIPTS: dict[str, Script] = {
     "random": Script(_random, False, "uniform over the valid actions"),
     "flee": Script(_flee, True, "particle worlds: away from the nearest agent of another type"),
+    "collect": Script(_collect, True, "LBF: walk to the nearest food the agents can load and load it"),
+    "cover": Script(_cover, True, "simple_spread: each agent heads for a landmark of its own"),
+}
+# The world class each world-specific script is defined for ("module:Class").
+SCRIPT_WORLDS = {
+    "flee": "marlax.envs.particle.world:ParticleWorld",
+    "collect": "marlax.envs.grid.lbf:LevelBasedForaging",
+    "cover": "marlax.envs.particle.simple_spread:SimpleSpread",
 }
 
 
@@ -111,11 +131,12 @@ def script(name: str, env: MultiAgentEnv) -> Script:
     """The script ``name``, checked against ``env``; a one-line error names the allowed ones."""
     if name not in SCRIPTS:
         raise MarlaxError(f"unknown script {name!r}; allowed: {', '.join(SCRIPTS)}")
-    if name == "flee":
-        from marlax.envs.particle.world import ParticleWorld
+    if name in SCRIPT_WORLDS:
+        import importlib
 
-        if not isinstance(env.unwrapped, ParticleWorld):
-            raise MarlaxError(f"script 'flee' is defined for the particle worlds, not {env.spec.name}")
+        module, cls = SCRIPT_WORLDS[name].split(":")
+        if not isinstance(env.unwrapped, getattr(importlib.import_module(module), cls)):
+            raise MarlaxError(f"script {name!r} is defined for {cls} worlds, not {env.spec.name}")
     return SCRIPTS[name]
 
 
@@ -237,7 +258,9 @@ OPTIONS = {
     "scripted": WrapperOption(
         (), tuple[int, ...], "agents (indices) that act by a fixed script instead of learning"
     ),
-    "script": WrapperOption("random", str, "the scripted agents' policy: random, flee"),
+    "script": WrapperOption(
+        "random", str, "the scripted agents' policy: random, flee, collect (LBF), cover (simple_spread)"
+    ),
 }
 
 

@@ -8,13 +8,14 @@ state (which always carries ``step``). All wrappers are pure and jittable.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Protocol
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 from marlax.envs.core import EnvSpec, MultiAgentEnv
+from marlax.errors import MarlaxError
 
 
 def base_state(state: Any) -> Any:
@@ -66,6 +67,24 @@ class Wrapper(MultiAgentEnv):
         self.env.render(self._inner(state), ax)
 
     @property
+    def goal_tolerance(self) -> float:  # type: ignore[override]
+        return self.env.goal_tolerance
+
+    @property
+    def demo_script(self) -> str:  # type: ignore[override]
+        return self.env.demo_script
+
+    def distance_to_goal(self, state: Any) -> jax.Array:
+        return self.env.distance_to_goal(self._inner(state))
+
+    def start_from(self, state: Any) -> tuple[jax.Array, Any]:
+        """A wrapper passes a start state on only when it says how (its state or observation may
+        differ from the world's); the others refuse in one line."""
+        raise MarlaxError(
+            f"{self.spec.name} wrapped by {type(self).__name__} cannot start an episode in a given state"
+        )
+
+    @property
     def unwrapped(self) -> MultiAgentEnv:
         return self.env.unwrapped
 
@@ -82,6 +101,9 @@ class TimeLimit(Wrapper):
         obs, state, reward, terminated, truncated, info = self.env.step(key, state, actions)
         truncated = jnp.logical_or(truncated, base_state(state).step >= self.max_steps)
         return obs, state, reward, terminated, jnp.logical_and(truncated, ~terminated), info
+
+    def start_from(self, state):
+        return self.env.start_from(state)
 
 
 @struct.dataclass
@@ -117,6 +139,12 @@ class EpisodeStats(Wrapper):
         info = {**info, "episode_return": ret, "episode_length": length, "episode_end": done}
         new = StatsState(inner, jnp.where(done, 0.0, ret), jnp.where(done, 0, length))
         return obs, new, reward, terminated, truncated, info
+
+    def start_from(self, state):
+        """An episode from the inner ``state`` (the inner env's own), with fresh statistics."""
+        obs, inner = self.env.start_from(state)
+        zero = jnp.zeros((self.spec.num_agents,), jnp.float32)
+        return obs, StatsState(inner, zero, jnp.zeros((), jnp.int32))
 
 
 class AutoReset(Wrapper):
@@ -166,6 +194,49 @@ class AgentId(Wrapper):
     def observe(self, state):
         return self._with_id(self.env.observe(state))
 
+    def start_from(self, state):
+        obs, state = self.env.start_from(state)
+        return self._with_id(obs), state
+
+
+class StartRule(Protocol):
+    """Where a :class:`VecEnv`'s episodes start instead of its env's reset (a backward curriculum).
+
+    A wrapper on the env chain (``.env`` links, from the VecEnv's env down) that has a
+    ``start_rule`` attribute hands it to the VecEnv. The rule's state sits beside the copies in
+    the VecEnv's state (:class:`StartsState`); its leaves either have the copies' leading ``[E]``
+    axis or are shared by the batch.
+    """
+
+    def init(self, vec: VecEnv, key: jax.Array) -> tuple[jax.Array, Any, Any]:
+        """The first episodes: ``(obs [E, N, D], copies [E, ...], rule state)``."""
+        ...
+
+    def restart(
+        self, vec: VecEnv, key: jax.Array, obs: jax.Array, copies: Any, rule: Any, done: jax.Array
+    ) -> tuple[jax.Array, Any, Any]:
+        """New episodes for the copies where ``done [E]`` (called only at a step where one ended);
+        ``vec.reset_finished`` resets them in passes with a reset of the rule's own."""
+        ...
+
+
+@struct.dataclass
+class StartsState:
+    """A :class:`VecEnv` state under a :class:`StartRule`: the copies ``[E, ...]`` and the rule's state."""
+
+    inner: Any
+    rule: Any
+
+
+def start_rule(env: Any) -> StartRule | None:
+    """The start rule a wrapper on ``env``'s chain carries (``start_rule``), or None."""
+    while env is not None:
+        rule = getattr(env, "start_rule", None)
+        if rule is not None:
+            return rule
+        env = getattr(env, "env", None)
+    return None
+
 
 class VecEnv:
     """``num_envs`` copies of ``env`` stepped together, with batch-level auto-reset.
@@ -194,6 +265,10 @@ class VecEnv:
     ``info["final_obs"] [E, N, D]`` and ``info["final_global_state"] [E, S]``
     hold the pre-reset values, and with ``final_entities`` so does
     ``info["final_entities"]`` (for networks that read the world's entities).
+
+    When a wrapper on ``env``'s chain carries a :class:`StartRule` (``start_rule``), episodes
+    start where the rule says instead of at ``env.reset``, and the state is a
+    :class:`StartsState`; the other methods take either state alike.
     """
 
     def __init__(
@@ -212,41 +287,67 @@ class VecEnv:
             reset_slots = max(1, self.num_envs // 16) if env.spec.terminates else 0
         self.reset_slots = int(reset_slots)
         self.sync_axis = sync_axis
+        self.starts = start_rule(env)
+
+    def _copies(self, state: Any) -> Any:
+        """The copies' states ``[E, ...]`` (without a start rule's state)."""
+        return state.inner if self.starts is not None else state
 
     def reset(self, key: jax.Array):
+        if self.starts is not None:
+            obs, copies, rule = self.starts.init(self, key)
+            return obs, StartsState(copies, rule)
         return jax.vmap(self.env.reset)(jax.random.split(key, self.num_envs))
 
     def step(self, key: jax.Array, state: Any, actions: jax.Array):
         step_key, reset_key = jax.random.split(key)
         keys = jax.random.split(step_key, self.num_envs)
-        obs, state, reward, terminated, truncated, info = jax.vmap(self.env.step)(keys, state, actions)
+        rule = state.rule if self.starts is not None else None
+        obs, state, reward, terminated, truncated, info = jax.vmap(self.env.step)(
+            keys, self._copies(state), actions
+        )
         done = jnp.logical_or(terminated, truncated)
         info = {**info, "final_obs": obs, "final_global_state": jax.vmap(self.env.global_state)(state)}
         if self.final_entities:
-            info["final_entities"] = self.entities(state)
+            info["final_entities"] = jax.vmap(self.env.entities)(state)
         any_done = jnp.any(done)
         if self.sync_axis is not None:
             any_done = jax.lax.pmax(any_done.astype(jnp.int32), self.sync_axis) > 0
+        if self.starts is not None:
+            obs, state, rule = jax.lax.cond(
+                any_done,
+                lambda: self.starts.restart(self, reset_key, obs, state, rule, done),
+                lambda: (obs, state, rule),
+            )
+            return obs, StartsState(state, rule), reward, terminated, truncated, info
         obs, state = jax.lax.cond(
-            any_done, lambda: self._reset_finished(reset_key, obs, state, done), lambda: (obs, state)
+            any_done, lambda: self.reset_finished(reset_key, obs, state, done), lambda: (obs, state)
         )
         return obs, state, reward, terminated, truncated, info
 
-    def _reset_finished(self, key: jax.Array, obs: jax.Array, state: Any, done: jax.Array):
-        """``obs [E, N, D]`` and ``state`` with every copy where ``done [E]`` reset."""
+    def reset_finished(
+        self, key: jax.Array, obs: jax.Array, state: Any, done: jax.Array, reset: Any = None
+    ) -> tuple[jax.Array, Any]:
+        """``obs [E, N, D]`` and ``state`` with every copy where ``done [E]`` reset.
+
+        ``reset(keys [k, 2]) -> (obs [k, ...], state [k, ...])`` resets ``k`` copies (default: the
+        env's reset, vmapped); ``state`` may be any pytree with the copies' leading axis, so a
+        start rule can scatter per-copy values of its own beside the copies' states.
+        """
         e = self.num_envs
         # Split inside the branch, so that a step where nothing ends draws no reset keys.
         reset_keys = jax.random.split(key, e)
+        reset = jax.vmap(self.env.reset) if reset is None else reset
 
         if self.reset_slots == 0:  # one whole-batch reset, kept where done
-            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys)
+            new_obs, new_state = reset(reset_keys)
             return tree_select(done, new_obs, obs), tree_select(done, new_state, state)
 
         def reset_some(carry):
             obs, state, todo = carry
             # The next finished copies' indices, padded with E (out of range: gathers clamp, scatters drop).
             idx = jnp.nonzero(todo, size=self.reset_slots, fill_value=e)[0]
-            new_obs, new_state = jax.vmap(self.env.reset)(reset_keys[jnp.minimum(idx, e - 1)])
+            new_obs, new_state = reset(reset_keys[jnp.minimum(idx, e - 1)])
 
             def put(old: jax.Array, new: Any) -> jax.Array:
                 return old.at[idx].set(new, mode="drop")
@@ -257,11 +358,11 @@ class VecEnv:
         return obs, state
 
     def action_mask(self, state: Any) -> jax.Array:
-        return jax.vmap(self.env.action_mask)(state)
+        return jax.vmap(self.env.action_mask)(self._copies(state))
 
     def global_state(self, state: Any) -> jax.Array:
-        return jax.vmap(self.env.global_state)(state)
+        return jax.vmap(self.env.global_state)(self._copies(state))
 
     def entities(self, state: Any) -> Any:
         """The world's entities of every copy, batched ``[E, ...]``."""
-        return jax.vmap(self.env.entities)(state)
+        return jax.vmap(self.env.entities)(self._copies(state))

@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from marlax.curriculum.config import CurriculumConfig
 from marlax.errors import MarlaxError
 from marlax.fields import apply, check, doc
 from marlax.registry import LEARNERS, NETWORKS, Registry
@@ -119,6 +120,10 @@ class Config:
         default_factory=SePSConfig, metadata={"doc": "selective parameter sharing, sharing.scheme=seps"}
     )
     train: TrainConfig = dataclasses.field(default_factory=TrainConfig, metadata={"doc": "training"})
+    curriculum: CurriculumConfig = dataclasses.field(
+        default_factory=CurriculumConfig,
+        metadata={"doc": "backward curriculum from demonstrations, off unless curriculum.demos is set"},
+    )
 
     def __post_init__(self) -> None:
         for section in (self.algo, self.network):

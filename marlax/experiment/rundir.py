@@ -15,34 +15,18 @@ import json
 import os
 import pathlib
 import re
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import yaml
 
 from marlax.errors import MarlaxError
+from marlax.files import atomic_write
 
 CONFIG = "config.yaml"
 METRICS = "metrics.csv"
 EVAL = "eval.csv"
 SUMMARY = "summary.json"
-
-
-def atomic_write(path: pathlib.Path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and an atomic rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def csv_text(rows: Sequence[Mapping[str, Any]]) -> str:

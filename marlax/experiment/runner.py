@@ -26,8 +26,9 @@ from typing import Any
 import jax
 import numpy as np
 
-from marlax import algos, backend
+from marlax import backend
 from marlax.algos.base import Learner, Placement, checkpointed, env_axes, resumed
+from marlax.curriculum.learner import build_learner
 from marlax.envs.core import make
 from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
@@ -184,7 +185,7 @@ def compile_learner(
     local = slots if sharding is None else slots // len(sharding.mesh.devices.flat)  # seeds per device
     # Vmapped seeds agree on whether to reset (VecEnv's sync_axis), so the reset stays a real branch.
     placement = Placement("env" if shards > 1 else None, shards, None if local == 1 else SEED_AXIS)
-    learner = algos.build(config, env, placement)
+    learner = build_learner(config, env, placement)  # algos.build, under the curriculum when it is on
     if shards > 1:
         return _data_parallel(config, env, placement, learner, slots)
     init = jax.jit(init_seeds(learner.init, slots), compiler_options=run_once_options())
@@ -257,7 +258,7 @@ def _data_parallel(
         config, algo=dataclasses.replace(config.algo, num_envs=2 * config.algo.num_envs)
     )
     key = jax.random.PRNGKey(0)
-    shapes = [jax.eval_shape(algos.build(c, env, probe).init, key) for c in (config, wider)]
+    shapes = [jax.eval_shape(build_learner(c, env, probe).init, key) for c in (config, wider)]
     spec = env_axes(*shapes, "env")
     # Replication is by construction (every update is averaged over shards), so the checker is off.
     init = jax.jit(
@@ -376,7 +377,7 @@ def train(
         if config.sharing.scheme != "seps":  # (seps's groups come from a stage that needs the run)
             # Errors that only building the learner finds (a team partition, a network refusing the
             # sharing) leave no run directory behind: building is Python only, nothing compiles.
-            algos.build(config, make(config.env.id, **config.env.options))
+            build_learner(config, make(config.env.id, **config.env.options))
         run.create({"preset": preset, **cfg.to_dict(config)})
     compiled = compile_learner(config, groups=sharing_stage(config, run, log))
     checkpoints = Checkpoints(run.checkpoints)

@@ -167,6 +167,7 @@ class LevelBasedForaging(MultiAgentEnv):
     # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS); food_loaded
     # is per food slot ([F]), so evaluation, which reduces scalars only, leaves it out.
     metric_kinds = {"collected_fraction": "mean"}
+    demo_script = "collect"  # envs.scripted: walk to the nearest food the agents can load, load it
 
     def __init__(
         self,
@@ -407,6 +408,30 @@ class LevelBasedForaging(MultiAgentEnv):
             "collected_fraction": 1.0 - left / jnp.maximum(state.food_total, 1).astype(jnp.float32),
         }
         return self.observe(new), new, reward, terminated, truncated, info
+
+    def distance_to_goal(self, state: LBFState) -> jax.Array:
+        """``[]`` float32: the sum over the food left of how far the team is from loading it.
+
+        For each remaining item: the Manhattan distance of the farthest of the nearest agents
+        whose levels together reach its level (the agents that can load it, nearest first; all
+        agents when even all of them cannot). An agent never stands on food, so each item left
+        adds at least 1 and the distance is 0 exactly when all food is loaded (the goal). A sum,
+        not a mean, so that loading any item brings the state closer.
+        """
+        gap = jnp.abs(state.food_pos[:, None, :] - state.player_pos[None, :, :]).sum(-1)  # [F, N]
+        order = jnp.argsort(gap, axis=1)
+        near = jnp.take_along_axis(gap, order, axis=1)  # [F, N] nearest first
+        levels = jnp.cumsum(state.player_level[order], axis=1)  # [F, N] summed levels of the nearest
+        enough = levels >= state.food_level[:, None]
+        first = jnp.where(enough.any(1), jnp.argmax(enough, axis=1), self.n - 1)
+        reach = jnp.take_along_axis(near, first[:, None], axis=1)[:, 0]
+        return jnp.sum(jnp.where(state.food_level > 0, reach, 0)).astype(jnp.float32)
+
+    def start_from(self, state: LBFState) -> tuple[jax.Array, LBFState]:
+        """An episode from ``state`` with its step count at 0; ``food_total`` (the reward
+        normaliser) stays the recorded episode's, so rewards count as in the episode it came from."""
+        state = state.replace(step=jnp.zeros((), jnp.int32))
+        return self.observe(state), state
 
     def observe(self, state: LBFState) -> jax.Array:
         if self.grid_observation:

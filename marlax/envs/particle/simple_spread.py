@@ -73,6 +73,8 @@ class SimpleSpread(ParticleWorld):
 
     # How evaluation reduces each info metric over an episode (envs.core.METRIC_KINDS).
     metric_kinds = {"collisions": "total", "occupied_landmarks": "mean", "min_dist_sum": "mean"}
+    goal_tolerance = OCCUPIED_RADIUS  # curricula: a mean landmark distance under 0.1 reached the goal
+    demo_script = "cover"  # envs.scripted: each agent heads for a landmark of its own
 
     def __init__(
         self,
@@ -169,6 +171,14 @@ class SimpleSpread(ParticleWorld):
         lx, ly = px[n:] - px[:n, None], py[n:] - py[:n, None]  # [N, L]
         nearest = jnp.min(jnp.sqrt(lx * lx + ly * ly), axis=0)
         return jnp.all(nearest < OCCUPIED_RADIUS)
+
+    def distance_to_goal(self, state: ParticleState) -> jax.Array:
+        """``[]`` float32: the mean over landmarks of the distance to the nearest agent
+        (``min_dist_sum / N``); the goal is every landmark covered, a mean under ``goal_tolerance``."""
+        n = self.n
+        px, py = state.pos[:, 0], state.pos[:, 1]
+        lx, ly = px[n:] - px[:n, None], py[n:] - py[:n, None]  # [N, L]
+        return jnp.mean(jnp.min(jnp.sqrt(lx * lx + ly * ly), axis=0))
 
     def _reward(self, state: ParticleState) -> tuple[jax.Array, dict[str, jax.Array]]:
         n = self.n

@@ -61,6 +61,11 @@ class ParticleWorld(MultiAgentEnv):
         state = ParticleState(step=jnp.zeros((), jnp.int32), pos=pos, vel=vel)
         return self.observe(state), state
 
+    def start_from(self, state: ParticleState) -> tuple[jax.Array, ParticleState]:
+        """An episode from ``state`` (positions and velocities as given), its step count at 0."""
+        state = state.replace(step=jnp.zeros((), jnp.int32))
+        return self.observe(state), state
+
     def step(self, key: jax.Array, state: ParticleState, actions: jax.Array):
         pos, vel = physics.physics_step(
             self.bodies, state.pos, state.vel, actions, self.continuous, self.velocity_first
