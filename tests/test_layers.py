@@ -17,6 +17,7 @@ import marlax
 # and subpackages of marlax (``marlax`` itself, the package's front door, is above them all).
 LAYERS = (
     "errors",
+    "files",
     "fields",
     "registry",
     "backend",
@@ -25,6 +26,7 @@ LAYERS = (
     "sharing",
     "networks",
     "algos",
+    "curriculum",
     "experiment",
     "policy",
     "analysis",

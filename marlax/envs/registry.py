@@ -72,6 +72,11 @@ register(
     num_colours=2,
 )
 register(
+    "football-v0",
+    "marlax.envs.football.env:Football",
+    "GRF-like football: GRF's pitch, 19 actions, game modes, scenarios, built-in AI and simple115v2",
+)
+register(
     "lbf-v0",
     "marlax.envs.grid.lbf:LevelBasedForaging",
     "Level-based foraging: agents with levels load food together (lbforaging 2.0.0 rules)",

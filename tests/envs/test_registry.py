@@ -35,6 +35,7 @@ SMALL = {
     "coverage-v0": {"height": 5, "width": 5, "num_agents": 2, "max_steps": 8},
     "base_goal-v0": {"max_steps": 8},
     "base_goal_continuous-v0": {"max_steps": 8},
+    "football-v0": {"scenario": "academy_pass_and_shoot_with_keeper", "max_steps": 8},
 }
 
 

@@ -1,0 +1,1 @@
+"""Football (GRF-like): pitch, ball, players, built-in AI scripts, GRF scenarios and observations."""
