@@ -1,4 +1,5 @@
-"""football-v0: conformance, GRF's observation layout, scoring, academy ends, restarts, errors.
+"""football-v0: GRF's observation layout, scoring, academy ends, restarts, errors (its conformance
+check runs in tests/envs/test_registry.py, with :data:`SMALL`).
 
 Every test that steps the world shares one of two compiled steps (an academy scenario and 5_vs_5),
 built once per module, and hand-builds its states (any state is a valid start).
@@ -14,7 +15,6 @@ import pytest
 import marlax
 from marlax.envs.football import constants as C
 from marlax.errors import MarlaxError
-from tests.envs.conformance import check_env
 
 # The options tests/envs/test_registry.py checks the world with, so the compiled programs are shared.
 SMALL = {"scenario": "academy_pass_and_shoot_with_keeper", "max_steps": 8}
@@ -36,10 +36,6 @@ def free_ball(state, xyz, vel, last_touch=0):
         last_touch=jnp.asarray(last_touch, jnp.int32),
         game_mode=jnp.asarray(C.NORMAL, jnp.int32),
     )
-
-
-def test_conformance():
-    check_env(marlax.make("football-v0", **SMALL))
 
 
 def test_simple115v2_layout():
