@@ -36,7 +36,8 @@ goal), ``out_of_play`` and ``possession_lost`` (1 on the step the ball left play
 team won it), ``checkpoint_reward`` (the step's checkpoint reward summed over agents),
 ``end_cause`` int32 (0 running, 1 scored, 2 conceded, 3 out of play, 4 possession lost, 5 time
 limit; nonzero only on the last step, so its episode total is the cause), ``score_left``,
-``score_right`` int32.
+``score_right`` int32. With ``shaping`` (the BMRL paper's terms, ``football/shaping.py``) also
+``shaping_<term>`` per named term and ``unshaped_reward`` (summed over agents).
 
 Modelled: the ball's height, gravity, bounces, drag and rolling; possession by control,
 interception of a passing ball, tackles, sliding tackles and kicks; sticky sprint, dribble and
@@ -55,6 +56,7 @@ import jax.numpy as jnp
 from marlax.envs.core import Discrete, Entities, EnvSpec, MultiAgentEnv
 from marlax.envs.football import constants as C
 from marlax.envs.football import observer, physics, scenarios, scripted, viewer
+from marlax.envs.football import shaping as shaping_terms
 from marlax.envs.football.types import FootballState, Teams
 from marlax.errors import MarlaxError
 
@@ -76,6 +78,8 @@ class Football(MultiAgentEnv):
         "end_cause": "total",
         "score_left": "mean",
         "score_right": "mean",
+        **{f"shaping_{term}": "total" for term in shaping_terms.TERMS},
+        "unshaped_reward": "total",
     }
     episode_rates = {"goal_rate": ("goals_scored", "any")}
 
@@ -87,6 +91,17 @@ class Football(MultiAgentEnv):
         left_difficulty: float = 1.0,
         rewards: str = "scoring",
         max_steps: int = 0,
+        shaping: tuple[str, ...] = (),
+        possession_gain: float = 0.02,
+        possession_loss: float = 0.01,
+        score_for: float = 5.0,
+        score_against: float = 1.0,
+        out_penalty: float = 0.02,
+        pass_forward: float = 0.2,
+        pass_backward: float = 0.05,
+        yellow_coef: float = 0.05,
+        box_reward: float = 0.002,
+        near_goal_reward: float = 0.001,
     ):
         """Build the world.
 
@@ -99,6 +114,17 @@ class Football(MultiAgentEnv):
             left_difficulty: skill of the left players the agents do not control (GRF's left_team_difficulty).
             rewards: scoring (+1 goal, -1 conceded) or scoring,checkpoints (GRF's checkpoint reward added).
             max_steps: episode limit in steps; 0 means the scenario's (GRF's game_duration).
+            shaping: BMRL reward shaping terms (possession, score, out, passes, yellow, position), or none.
+            possession_gain: possession term: reward when the left team gains the ball.
+            possession_loss: possession term: penalty when the left team loses the ball.
+            score_for: score term: reward for a goal scored (replaces the +1).
+            score_against: score term: penalty for a goal conceded (replaces the -1).
+            out_penalty: out term: penalty per agent when the left team sends the ball out of play.
+            pass_forward: passes term: reward for a completed forward pass between left players.
+            pass_backward: passes term: reward for a completed backward pass between left players.
+            yellow_coef: yellow term: times (opponent cards - ours); always 0 here (no cards modelled).
+            box_reward: position term: +- this with the ball in the opponent's / our penalty box.
+            near_goal_reward: position term: +- this with the ball near a goal outside the box.
         """
         self.scenario = scenarios.get(scenario)
         if difficulty != -1.0 and not 0.0 <= difficulty <= 1.0:
@@ -112,6 +138,19 @@ class Football(MultiAgentEnv):
             raise MarlaxError(f"football: rewards must be one of {', '.join(REWARDS)}, got {rewards!r}")
         if max_steps < 0:
             raise MarlaxError(f"football: max_steps must be 0 (the scenario's) or positive, got {max_steps}")
+        self.coefficients = {
+            "possession_gain": float(possession_gain),
+            "possession_loss": float(possession_loss),
+            "score_for": float(score_for),
+            "score_against": float(score_against),
+            "out_penalty": float(out_penalty),
+            "pass_forward": float(pass_forward),
+            "pass_backward": float(pass_backward),
+            "yellow_coef": float(yellow_coef),
+            "box_reward": float(box_reward),
+            "near_goal_reward": float(near_goal_reward),
+        }
+        self.shaping = shaping_terms.check(shaping, self.coefficients)
         skill = self.scenario.difficulty if difficulty == -1.0 else float(difficulty)
         self.teams: Teams = scenarios.build_teams(self.scenario, controlled, skill, float(left_difficulty))
         self.difficulty = skill
@@ -166,8 +205,23 @@ class Football(MultiAgentEnv):
         goal, out = events["goal"], events["out"]
         scored, conceded = goal == 0, goal == 1
         score = state.score + jnp.stack([scored, conceded]).astype(jnp.int32)
-        new = new.replace(step=state.step + 1, score=score)
         team = jnp.asarray(self.teams.team)
+        # The pass in flight: set by a pass, kept while the ball is free, cleared by a taker or a dead ball.
+        passed = events["kicked"] & (events["kind"] != C.SHOT)
+        passer = jnp.where(passed, state.owner, state.passer)
+        pass_x = jnp.where(passed, state.ball_pos[0], state.pass_x)
+        taker = new.owner
+        completed = (passer >= 0) & (taker >= 0) & (taker != passer)
+        completed = completed & (team[jnp.maximum(passer, 0)] == 0) & (team[jnp.maximum(taker, 0)] == 0)
+        forward = new.ball_pos[0] > pass_x
+        ended = (taker >= 0) | (goal >= 0) | (out > 0) | (events["kicked"] & ~passed)
+        new = new.replace(
+            step=state.step + 1,
+            score=score,
+            passer=jnp.where(ended, -1, passer).astype(jnp.int32),
+            pass_x=pass_x.astype(jnp.float32),
+        )
+        played = new
         owner_team = jnp.where(new.owner >= 0, team[jnp.maximum(new.owner, 0)], -1)
         before = jnp.where(state.owner >= 0, team[jnp.maximum(state.owner, 0)], -1)
         lost = (owner_team == 1) & (before != 1)  # the right team won the ball
@@ -201,7 +255,19 @@ class Football(MultiAgentEnv):
             "score_left": score[0],
             "score_right": score[1],
         }
-        return self.observe(new), new, base + bonus, terminated, truncated, info
+        reward = base + bonus
+        if self.shaping:
+            values = shaping_terms.terms(
+                self.shaping, self.coefficients, team, state, played, new, goal, out, completed, forward
+            )
+            n = self.spec.num_agents
+            info["unshaped_reward"] = jnp.sum(reward)
+            if "score" in values:
+                reward = reward - base  # the score term replaces the +1 / -1 scoring reward
+            for term, value in values.items():
+                reward = reward + value
+                info[f"shaping_{term}"] = n * value
+        return self.observe(new), new, reward, terminated, truncated, info
 
     def _checkpoint_reward(self, state: FootballState, scored: jax.Array) -> tuple[jax.Array, jax.Array]:
         """``([N] reward, [N] collected)``: GRF's checkpoint reward for this step."""

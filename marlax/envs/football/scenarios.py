@@ -275,4 +275,6 @@ def start_state(scenario: Scenario, teams: Teams) -> FootballState:
         mode_timer=jnp.zeros((), jnp.int32),
         score=jnp.zeros((2,), jnp.int32),
         checkpoints=jnp.zeros((len(teams.controlled),), jnp.int32),
+        passer=jnp.asarray(-1, jnp.int32),
+        pass_x=jnp.zeros((), jnp.float32),
     )

@@ -37,6 +37,9 @@ class FootballState(EnvState):
         mode_timer: ``[]`` int32 steps since the current restart began (0 in normal play).
         score: ``[2]`` int32 goals of the left and the right team.
         checkpoints: ``[N]`` int32 checkpoint rewards each agent has collected this episode.
+        passer: ``[]`` int32 the player whose pass (long, high or short) is still travelling, -1 for
+            none (set by the kick, cleared when anyone takes the ball or it goes dead).
+        pass_x: ``[]`` float32 the ball's ``x`` when that pass was kicked.
     """
 
     pos: jax.Array
@@ -54,6 +57,8 @@ class FootballState(EnvState):
     mode_timer: jax.Array
     score: jax.Array
     checkpoints: jax.Array
+    passer: jax.Array
+    pass_x: jax.Array
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
