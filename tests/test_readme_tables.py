@@ -147,3 +147,11 @@ def test_seps_pretraining_table_is_generated_from_committed_results():
     assert table.PAGE.read_text() == expected, (
         "docs/seps.md is out of date: run python benchmarks/seps_table.py --write"
     )
+
+
+def test_docs_sections_are_generated_from_committed_results():
+    docs = load("doc_tables")
+    for name, (page, _, _) in docs.SECTIONS.items():
+        text = (ROOT / page).read_text()
+        expected = docs.with_section(text, name, docs.render(name, BENCHMARKS / "results"))
+        assert text == expected, f"{page} is out of date: run python benchmarks/doc_tables.py --write"
