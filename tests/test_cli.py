@@ -87,7 +87,8 @@ def test_train_eval_render_resume(capsys, tmp_path):
     assert "uniform random policy" in out
     summary = json.loads((run / "summary.json").read_text())
     assert summary["finished"] and summary["seeds"] == 2
-    code, out, _ = run_cli(capsys, "eval", str(run), "--episodes", "3")
+    # As many episodes as the run evaluated (TINY): the evaluators its training compiled are reused.
+    code, out, _ = run_cli(capsys, "eval", str(run), "--episodes", "4")
     assert code == 0 and set(json.loads(out)) == {"sample", "random", "sharing"}
     assert json.loads(out)["sharing"] == {"scheme": "full", "groups": [0, 0, 0]}
     code, out, _ = run_cli(capsys, "render", str(run), "--gif")
@@ -105,7 +106,8 @@ def test_a_run_that_does_not_fit_its_config_is_a_one_line_error(capsys, tmp_path
     """A checkpoint written for other shapes (another config, an older marlax) and a config.yaml that
     is not YAML are refused in one line, with exit code 2, and leave the run as it was."""
     run = tmp_path / "run"
-    code, out, _ = run_cli(capsys, "train", "--run-dir", str(run), "--seeds", "1", "--quiet", *sets(TINY))
+    # Two seeds, as in test_train_eval_render_resume: the same programs, from the compilation cache.
+    code, out, _ = run_cli(capsys, "train", "--run-dir", str(run), "--seeds", "2", "--quiet", *sets(TINY))
     assert code == 0, out
     config = run / "config.yaml"
     text = config.read_text()

@@ -21,6 +21,7 @@ from marlax.experiment.rundir import EVAL, METRICS, RunDir
 from marlax.fields import doc
 from marlax.networks.team import TeamNetwork
 from marlax.registry import LEARNERS, NETWORKS
+from tests.cut_back import cut_back, resume
 from tests.experiment.tiny import tiny
 
 QUIET = dict(progress=False, log=lambda _: None)
@@ -181,9 +182,10 @@ def test_a_learner_from_outside_the_package_trains_resumes_and_evaluates(tmp_pat
     assert summary["finished"] and np.isfinite(summary["eval_return_mean"])
     rows = full.read_rows(METRICS)
     assert len(rows) == 12 and set(rows[0]) >= {"loss", "episode_return", "env_steps"}
-    part = RunDir(tmp_path / "part")
-    assert not runner.train(config, part, preset, stop_after_chunks=1, **QUIET)["finished"]
-    resumed = runner.train(config, part, preset, **QUIET)
+    # Resumed from the checkpoint after update 4 (a copy cut back to it: tests/cut_back.py), the run
+    # trains the same last chunk.
+    part = cut_back(full, tmp_path / "part", 4)
+    resumed = resume(config, part, 4, preset)
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
     assert resumed["eval_return_mean"] == pytest.approx(summary["eval_return_mean"])
     # The parameters moved, and the standalone policy loads them without the learner.

@@ -13,6 +13,7 @@ from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
 from marlax.experiment import runner
 from marlax.experiment.rundir import METRICS, RunDir
+from tests.cut_back import cut_back, resume
 
 QUIET = dict(progress=False, log=lambda _: None)
 GRID = [
@@ -73,13 +74,13 @@ def test_iql_learns_a_small_foraging_grid(tmp_path):
     loaded = marlax.policy.load(run.path)
     assert isinstance(loaded.policy, QPolicy)
 
-    # Interrupted after its first chunk and resumed, the same run is the same run (one compilation:
-    # the programs above come from the cache).
-    part = RunDir(tmp_path / "part")
-    assert not runner.train(config, part, stop_after_chunks=1, **QUIET)["finished"]
-    runner.train(config, part, **QUIET)
-    assert (run.path / METRICS).read_text() == (part.path / METRICS).read_text()
+    # Resumed from the checkpoint after its first chunk, the same run is the same run (one compilation:
+    # the programs above come from the cache). A copy of the run cut back to that checkpoint trains
+    # only the second chunk again (tests/cut_back.py), not the whole run.
     rows = run.read_rows(METRICS)
+    part = cut_back(run, tmp_path / "part", config.chunk_updates)
+    resume(config, part, config.chunk_updates)
+    assert (run.path / METRICS).read_text() == (part.path / METRICS).read_text()
     starts = config.algo.learning_starts // config.algo.batch_steps  # updates before the first step
     assert float(rows[starts - 1]["q_loss"]) == 0.0 < float(rows[-1]["q_loss"])
 

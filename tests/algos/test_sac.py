@@ -15,6 +15,7 @@ from marlax.experiment import config as cfg
 from marlax.experiment import runner
 from marlax.experiment.checkpoint import Checkpoints
 from marlax.experiment.rundir import METRICS, RunDir
+from tests.cut_back import cut_back, resume
 
 QUIET = dict(progress=False, log=lambda _: None)
 CONTINUOUS = ["env.id=simple_spread-v3", "env.options.continuous_actions=true"]
@@ -52,8 +53,10 @@ def test_sac_learns_continuous_spread(tmp_path):
             "algo.actor_lr=1e-3",
             "algo.critic_lr=1e-3",
             "algo.alpha_lr=1e-3",
-            "train.total_steps=24000",
-            "train.chunk_updates=1000",
+            # 2500 updates: the sampled policy scores about -54 here, 7 above the bar (-57 after 2250,
+            # -53 after the 3000 this test ran before).
+            "train.total_steps=20000",
+            "train.chunk_updates=1250",
             "train.eval_episodes=32",
         ]
     )
@@ -67,9 +70,9 @@ def test_masac_resumes_exactly_and_the_buffer_is_optional_in_checkpoints(tmp_pat
     config = config_of(masac, sharing="none")
     full = RunDir(tmp_path / "full")
     runner.train(config, full, **QUIET)
-    part = RunDir(tmp_path / "part")
-    assert not runner.train(config, part, stop_after_chunks=2, **QUIET)["finished"]
-    runner.train(config, part, **QUIET)
+    # Resumed from the checkpoint after 3 of its 4 chunks (a copy cut back to it: tests/cut_back.py).
+    part = cut_back(full, tmp_path / "part", 12)
+    resume(config, part, 12)
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
     rows = full.read_rows(METRICS)
     assert float(rows[0]["critic_loss"]) == 0.0 < float(rows[-1]["critic_loss"])  # waits for 16 transitions

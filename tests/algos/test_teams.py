@@ -18,6 +18,7 @@ from marlax.errors import MarlaxError
 from marlax.experiment import config as cfg
 from marlax.experiment import runner
 from marlax.experiment.rundir import EVAL, METRICS, RunDir
+from tests.cut_back import cut_back, resume
 
 QUIET = dict(progress=False, log=lambda _: None)
 TAG = {"num_adversaries": 2, "num_good": 1, "num_obstacles": 0, "max_cycles": 10}
@@ -89,10 +90,12 @@ def test_three_teams_train_resume_evaluate_and_load(tmp_path):
         }
     )
     assert config.algo.batch_steps == 4 + 20 and config.num_updates == 10
-    full, part = RunDir(tmp_path / "full"), RunDir(tmp_path / "part")
+    full = RunDir(tmp_path / "full")
     runner.train(config, full, **QUIET)
-    assert not runner.train(config, part, stop_after_chunks=1, **QUIET)["finished"]
-    runner.train(config, part, **QUIET)
+    # Resumed from its first chunk's checkpoint (a copy cut back to it: tests/cut_back.py), the run
+    # trains the same second chunk.
+    part = cut_back(full, tmp_path / "part", 5)
+    resume(config, part, 5)
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
 
     last = full.read_rows(METRICS)[-1]

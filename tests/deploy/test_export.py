@@ -75,11 +75,24 @@ def loaded_of(overrides: list[str], key: int = 0, noise: float = 0.5) -> marlax.
     config = config_of(overrides)
     policy, env = marlax.policy.from_config(config)
     keys = jax.random.split(jax.random.PRNGKey(key), 2)
-    params = jax.vmap(policy.init)(keys)
+    # One compiled program for both seeds' initialisations (run op by op, a vmapped init compiled
+    # every primitive on its own, for seconds a kind); seed by seed (lax.map), as the runner initialises:
+    # a vmapped orthogonal initialiser's batched QR can hang XLA:CPU (docs/architecture.md). The
+    # noise is drawn by NumPy: a jax.random call per leaf would compile a random kernel per leaf.
+    params = jax.jit(lambda ks: jax.lax.map(policy.init, ks))(keys)
     leaves, tree = jax.tree_util.tree_flatten(params)
-    keys = jax.random.split(jax.random.PRNGKey(key + 1), len(leaves))
-    leaves = [x + noise * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys, strict=True)]
-    return marlax.policy.Loaded(policy, tree.unflatten(leaves), env, config, "", 7)
+    rng = np.random.default_rng(key + 1)
+    leaves = [(x + noise * rng.normal(size=x.shape)).astype(np.float32) for x in map(np.asarray, leaves)]
+    return marlax.policy.Loaded(policy, tree.unflatten([jnp.asarray(x) for x in leaves]), env, config, "", 7)
+
+
+def unexported_of(overrides: list[str]) -> marlax.policy.Loaded:
+    """:func:`loaded_of` with parameter shapes only (``init`` traced, not compiled): whether a
+    policy exports is decided by its config and its policy, never by parameter values."""
+    config = config_of(overrides)
+    policy, env = marlax.policy.from_config(config)
+    params = jax.eval_shape(jax.vmap(policy.init), jax.random.split(jax.random.PRNGKey(0), 2))
+    return marlax.policy.Loaded(policy, params, env, config, "", 7)
 
 
 @pytest.fixture(scope="module")
@@ -108,13 +121,18 @@ def test_runtime_logits_and_greedy_actions_equal_the_jax_policy(exports, name):
     params = loaded.seed(1)
     obs, mask, carry = inputs(loaded, np.random.default_rng(len(name)))
     recurrent = loaded.policy.recurrent
-    apply = jax.jit(
-        lambda o, m, c: masked_logits(
-            loaded.policy.apply(params, o, carry=c if recurrent else None).logits, m
-        )
-    )
-    want = np.asarray(apply(jnp.asarray(obs), None, jnp.asarray(carry)))
-    want_masked = np.asarray(apply(jnp.asarray(obs), jnp.asarray(mask), jnp.asarray(carry)))
+
+    def outputs(o, c):
+        """The logits (from state ``c`` when recurrent), the next state and a fresh state's logits."""
+        out = loaded.policy.apply(params, o, carry=c if recurrent else None)
+        fresh = loaded.policy.apply(params, o).logits if recurrent else out.logits
+        return out.logits, out.carry, fresh
+
+    # One compiled program per kind: the logits do not depend on the mask, which masked_logits
+    # applies after the network (as the policy's distribution does).
+    logits, step_carry, fresh = jax.jit(outputs)(jnp.asarray(obs), jnp.asarray(carry))
+    want = np.asarray(logits)
+    want_masked = np.asarray(masked_logits(logits, jnp.asarray(mask)))
     for backend in runtime.BACKENDS:
         run = runtime.load(folder, backend)
         given = carry if recurrent else None
@@ -130,9 +148,8 @@ def test_runtime_logits_and_greedy_actions_equal_the_jax_policy(exports, name):
         )
         if recurrent:
             _, next_carry = run.step(obs, carry)
-            step = loaded.policy.apply(params, jnp.asarray(obs), carry=jnp.asarray(carry))
-            np.testing.assert_allclose(next_carry, np.asarray(step.carry), atol=1e-5, rtol=1e-5)
-            fresh = loaded.policy.apply(params, jnp.asarray(obs)).logits  # a fresh state: zeros
+            np.testing.assert_allclose(next_carry, np.asarray(step_carry), atol=1e-5, rtol=1e-5)
+            # A fresh state: zeros.
             np.testing.assert_allclose(run.logits(obs), np.asarray(fresh), atol=1e-5, rtol=1e-5)
 
 
@@ -198,7 +215,7 @@ def test_a_second_export_replaces_the_first_and_a_foreign_folder_is_refused(expo
 )
 def test_a_kind_that_does_not_export_is_a_one_line_error(overrides, match):
     try:
-        loaded = loaded_of(overrides)
+        loaded = unexported_of(overrides)
     except MarlaxError as err:  # the overrides themselves must be valid
         pytest.fail(str(err))
     with pytest.raises(MarlaxError, match=match) as err:

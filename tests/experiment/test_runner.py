@@ -16,8 +16,15 @@ def train(tmp_path, name, overrides=(), **kwargs):
     return run, summary
 
 
-def test_same_seed_gives_identical_metrics(tmp_path):
-    a, _ = train(tmp_path, "a")
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """One finished :data:`TINY` run of 2 seeds, shared by the tests that only read it (each
+    ``runner.train`` call traces and loads its programs again, even from the compilation cache)."""
+    return train(tmp_path_factory.mktemp("tiny"), "run")
+
+
+def test_same_seed_gives_identical_metrics(tmp_path, tiny_run):
+    a, _ = tiny_run
     b, _ = train(tmp_path, "b")
     assert (a.path / METRICS).read_text() == (b.path / METRICS).read_text()
     c, _ = train(tmp_path, "c", ["train.seed=5"])
@@ -25,8 +32,9 @@ def test_same_seed_gives_identical_metrics(tmp_path):
 
 
 @pytest.mark.parametrize("extra", [[], ["network.actor_gru=8"]], ids=["feedforward", "recurrent"])
-def test_resumed_run_equals_uninterrupted_run(tmp_path, extra):
-    full, summary = train(tmp_path, "full", extra)
+def test_resumed_run_equals_uninterrupted_run(tmp_path, extra, request):
+    # The feedforward run is the shared TINY run (the same config, trained from scratch).
+    full, summary = train(tmp_path, "full", extra) if extra else request.getfixturevalue("tiny_run")
     assert summary["finished"]
     part, partial = train(tmp_path, "part", extra, stop_after_chunks=1)
     assert not partial["finished"]
@@ -44,8 +52,8 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, extra):
     assert again["finished"] and (part.path / METRICS).read_text() == before
 
 
-def test_run_directory_contents(tmp_path):
-    run, summary = train(tmp_path, "r")
+def test_run_directory_contents(tiny_run):
+    run, summary = tiny_run
     for name in ("config.yaml", "metrics.csv", "eval.csv", "summary.json", "plots/learning_curve.png"):
         assert (run.path / name).is_file(), name
     assert list(run.checkpoints.iterdir())
@@ -72,7 +80,7 @@ def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypa
     assert max(int(r["update"]) for r in run.read_rows(METRICS)) == 2
 
 
-SHARDED = """
+TWO_DEVICES = """
 import sys
 import numpy as np
 from marlax.experiment import runner
@@ -80,10 +88,11 @@ from marlax.experiment.rundir import RunDir
 from tests.experiment.tiny import TINY
 import jax
 assert len(jax.devices()) == 2
-# The compilation cache lets each training below reuse the compilation checked before it.
+# The compilation cache lets each training below reuse the compilation checked or trained before it.
 jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-for seeds in (2, 4):  # one seed per device (not vmapped), then two per device (vmapped)
+quiet = dict(progress=False, log=lambda _: None)
+for seeds in (2, 4):  # sharded: one seed per device (not vmapped), then two per device (vmapped)
     config, preset = runner.resolve(None, TINY, seeds=seeds)
     compiled = runner.compile_learner(config)
     assert compiled.slots == seeds
@@ -91,31 +100,51 @@ for seeds in (2, 4):  # one seed per device (not vmapped), then two per device (
     spec = compiled.state_spec(runner.seed_keys(config, slots=compiled.slots))
     hlo = compiled.chunk.lower(spec, np.int32(2)).compile().as_text()
     assert "all-reduce" not in hlo and "all-gather" not in hlo and "collective-permute" not in hlo
-    runner.train(config, RunDir(f"{sys.argv[1]}/{seeds}"), preset, progress=False, log=lambda _: None)
+    runner.train(config, RunDir(f"{sys.argv[1]}/sharded/{seeds}"), preset, **quiet)
+for seeds in (1, 3):  # data-parallel: one seed (not vmapped), then 3 (vmapped)
+    config, preset = runner.resolve(None, TINY, seeds=seeds)
+    compiled = runner.compile_learner(config)
+    assert compiled.learner.data_shards == 2 and compiled.slots == config.train.seeds
+    out = f"{sys.argv[1]}/data_parallel/{seeds}"
+    runner.train(config, RunDir(out + "/full"), preset, **quiet)
+    runner.train(config, RunDir(out + "/part"), preset, stop_after_chunks=1, **quiet)
+    runner.train(config, RunDir(out + "/part"), preset, **quiet)
 """
 
 
-def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
-    """Seeds sharded over 2 host devices (one or two each) give the 1-device metrics (seed ``s``
-    trains alike whatever the number of seeds beside it)."""
+@pytest.fixture(scope="module")
+def two_devices(tmp_path_factory):
+    """The runs of :data:`TWO_DEVICES`, trained in one process with 2 host devices: the two tests
+    below read them (one subprocess pays JAX's start-up once, not once per test)."""
     import os
     import pathlib
     import subprocess
     import sys
 
+    out = tmp_path_factory.mktemp("two_devices")
     root = pathlib.Path(__file__).parents[2]
     env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
-    subprocess.run(
-        [sys.executable, "-c", SHARDED, str(tmp_path / "two")], check=True, env=env, cwd=root, timeout=400
-    )
-    config, preset = runner.resolve(None, TINY, seeds=4)
-    one = RunDir(tmp_path / "one")
-    runner.train(config, one, preset, progress=False, log=lambda _: None)
-    rows_one = one.read_rows(METRICS)
+    args = [sys.executable, "-c", TWO_DEVICES, str(out)]
+    subprocess.run(args, check=True, env=env, cwd=root, timeout=600)
+    return out
+
+
+def test_seeds_sharded_over_host_devices_match_one_device(tmp_path, tiny_run, two_devices):
+    """Seeds sharded over 2 host devices (one or two each) give the 1-device metrics (seed ``s``
+    trains alike whatever the number of seeds beside it)."""
+    # The 1-device reference of seeds 0-3: the shared 2-seed run, and a 2-seed run from seed 2
+    # (slot ``s`` of a run from seed ``k`` trains with ``PRNGKey(k + s)``, as seed ``k + s`` does).
+    # Both are the 2-seed vmapped program, so no 4-seed program compiles for the reference.
+    first, _ = tiny_run
+    second, _ = train(tmp_path, "from2", ["train.seed=2"])
+    rows_one = first.read_rows(METRICS) + second.read_rows(METRICS)
+    assert {int(r["seed"]) for r in rows_one} == {0, 1, 2, 3}
+    by_seed = lambda r: (int(r["seed"]), int(r["update"]))  # noqa: E731
+    num_updates = runner.resolve(None, TINY, seeds=2)[0].num_updates
     for seeds in (2, 4):
-        rows_two = RunDir(tmp_path / "two" / str(seeds)).read_rows(METRICS)
-        assert len(rows_two) == seeds * config.num_updates
-        mine = [r for r in rows_one if int(r["seed"]) < seeds]
+        rows_two = sorted(RunDir(two_devices / "sharded" / str(seeds)).read_rows(METRICS), key=by_seed)
+        assert len(rows_two) == seeds * num_updates
+        mine = sorted((r for r in rows_one if int(r["seed"]) < seeds), key=by_seed)
         for a, b in zip(mine, rows_two, strict=True):
             assert a.keys() == b.keys()
             np.testing.assert_allclose(
@@ -123,41 +152,10 @@ def test_seeds_sharded_over_host_devices_match_one_device(tmp_path):
             )
 
 
-DATA_PARALLEL = """
-import sys
-from marlax.experiment import runner
-from marlax.experiment.rundir import RunDir
-from tests.experiment.tiny import TINY
-import jax
-assert len(jax.devices()) == 2
-# Each train() below compiles the same programs; the compilation cache lets the later ones reuse them.
-jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-quiet = dict(progress=False, log=lambda _: None)
-for seeds in (1, 3):
-    config, preset = runner.resolve(None, TINY, seeds=seeds)
-    compiled = runner.compile_learner(config)
-    assert compiled.learner.data_shards == 2 and compiled.slots == config.train.seeds
-    out = f"{sys.argv[1]}/{seeds}"
-    runner.train(config, RunDir(out + "/full"), preset, **quiet)
-    runner.train(config, RunDir(out + "/part"), preset, stop_after_chunks=1, **quiet)
-    runner.train(config, RunDir(out + "/part"), preset, **quiet)
-"""
-
-
-def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(tmp_path):
+def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(two_devices):
     """One seed, or 3 on 2 devices, split their environments over the devices (no padding slots)."""
-    import os
-    import pathlib
-    import subprocess
-    import sys
-
-    root = pathlib.Path(__file__).parents[2]
-    env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
-    args = [sys.executable, "-c", DATA_PARALLEL, str(tmp_path)]
-    subprocess.run(args, check=True, env=env, cwd=root, timeout=400)
     for seeds in (1, 3):
-        out = tmp_path / str(seeds)
+        out = two_devices / "data_parallel" / str(seeds)
         full = (out / "full" / METRICS).read_text()
         assert full == (out / "part" / METRICS).read_text()
         rows = RunDir(out / "full").read_rows(METRICS)
@@ -193,24 +191,37 @@ def test_three_recurrent_seeds_initialise_on_one_device():
 
 
 def test_a_run_that_diverges_before_its_first_checkpoint_says_nothing_was_kept(tmp_path):
-    config, preset = runner.resolve(None, TINY + ["algo.lr=1e38", "algo.max_grad_norm=1e30"], seeds=1)
+    # Two seeds, as the other tests here: the initialisation and evaluators come from the compilation
+    # cache and only the chunk, with its other learning rate, compiles (seed 0 trains alike beside
+    # another seed; one-seed programs are trained by the data-parallel and the learners' tests).
+    config, preset = runner.resolve(None, TINY + ["algo.lr=1e38", "algo.max_grad_norm=1e30"], seeds=2)
     run = RunDir(tmp_path / "nan")
     with pytest.raises(runner.TrainingDiverged, match="no checkpoint had been written yet, so none is kept"):
         runner.train(config, run, preset, progress=False, log=lambda _: None)
     assert runner.Checkpoints(run.checkpoints).latest() is None
 
 
-def test_periodic_evaluation_is_logged_and_resumes_exactly(tmp_path):
+@pytest.fixture(scope="module")
+def periodic(tmp_path_factory):
+    """A run evaluated every 2 updates, and one interrupted after 2 chunks and resumed that also logs
+    to TensorBoard (which changes nothing it trains or evaluates), for the two tests below."""
+    tmp_path = tmp_path_factory.mktemp("periodic")
     extra = ["train.eval_every=2"]
     full, _ = train(tmp_path, "full", extra)
-    rows = full.read_rows("eval.csv")
-    periodic = [r for r in rows if r["phase"] == "train"]
-    assert sorted({int(r["update"]) for r in periodic}) == [2, 4]  # the final evaluation covers update 6
-    assert {int(r["env_steps"]) for r in periodic} == {128, 256}
-    assert {r["mode"] for r in rows if r["phase"] == "final"} == {"sample", "random"}
+    extra = [*extra, "train.tensorboard=true"]
     part, _ = train(tmp_path, "part", extra, stop_after_chunks=2)
     config, preset = runner.resolve(None, TINY + extra, seeds=2)
     runner.train(config, part, preset, progress=False, log=lambda _: None)
+    return full, part
+
+
+def test_periodic_evaluation_is_logged_and_resumes_exactly(periodic):
+    full, part = periodic
+    rows = full.read_rows("eval.csv")
+    during = [r for r in rows if r["phase"] == "train"]
+    assert sorted({int(r["update"]) for r in during}) == [2, 4]  # the final evaluation covers update 6
+    assert {int(r["env_steps"]) for r in during} == {128, 256}
+    assert {r["mode"] for r in rows if r["phase"] == "final"} == {"sample", "random"}
     assert (full.path / "eval.csv").read_text() == (part.path / "eval.csv").read_text()
 
 
@@ -235,11 +246,8 @@ def tensorboard_scalars(logdir):
     return out
 
 
-def test_tensorboard_logs_seed_means_and_a_resumed_run_purges_what_followed_its_checkpoint(tmp_path):
-    extra = ["train.tensorboard=true", "train.eval_every=2"]
-    part, _ = train(tmp_path, "part", extra, stop_after_chunks=2)
-    config, preset = runner.resolve(None, TINY + extra, seeds=2)
-    runner.train(config, part, preset, progress=False, log=lambda _: None)
+def test_tensorboard_logs_seed_means_and_a_resumed_run_purges_what_followed_its_checkpoint(periodic):
+    _, part = periodic
     events = tensorboard_scalars(part.path / "tensorboard")
     files = sorted({e[0] for e in events})
     assert len(files) == 2  # the interrupted process's and the resumed one's
