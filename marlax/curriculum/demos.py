@@ -71,6 +71,8 @@ def script_actor(env: MultiAgentEnv, name: str = "") -> Actor:
 
     def act(key, obs, state, carry, first):
         entities = env.entities(state) if chosen.needs_entities else None
+        if chosen.needs_state:
+            entities = state  # the script reads the world's state itself
         return chosen.act(key, env, obs, env.action_mask(state), entities), carry
 
     return Actor(act, jnp.zeros((0,)), f"script:{name}")

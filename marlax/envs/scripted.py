@@ -26,6 +26,10 @@ Scripts (:data:`SCRIPTS`), each ``(key, env, obs [N, D], mask [N, A], entities)
   (without it a faster prey runs off to infinity, where mpe2 only penalises
   it). Discrete worlds take the move direction best aligned with that vector;
   continuous ones push along it.
+
+World scripts: ``collect`` (LBF), ``cover`` (simple_spread) and ``builtin`` (football: the
+built-in AI plays the agents' players; it reads the world's state, so it records demonstrations
+but cannot act in a team view).
 """
 
 from __future__ import annotations
@@ -104,6 +108,14 @@ def _cover(key, env, obs, mask, entities):
     return cover_actions(env, entities)
 
 
+def _builtin(key, env, obs, mask, state):
+    """Football: the built-in AI's actions for the agents' players (``Football.agent_script``);
+    reads the world's state (``Script.needs_state``), unwrapped through any wrappers."""
+    while env is not env.unwrapped:
+        state, env = env._inner(state), env.env
+    return env.agent_script(key, state)
+
+
 @dataclasses.dataclass(frozen=True)
 class Script:
     """A fixed policy: its actor and whether it reads the world's entities."""
@@ -111,6 +123,9 @@ class Script:
     act: Actor
     needs_entities: bool
     description: str
+    needs_state: bool = False
+    """The actor's last argument is the world's state instead of its entities (demonstrations
+    only: a team view cannot give it)."""
 
 
 SCRIPTS: dict[str, Script] = {
@@ -118,12 +133,14 @@ SCRIPTS: dict[str, Script] = {
     "flee": Script(_flee, True, "particle worlds: away from the nearest agent of another type"),
     "collect": Script(_collect, True, "LBF: walk to the nearest food the agents can load and load it"),
     "cover": Script(_cover, True, "simple_spread: each agent heads for a landmark of its own"),
+    "builtin": Script(_builtin, False, "football: the built-in AI plays the agents' players", True),
 }
 # The world class each world-specific script is defined for ("module:Class").
 SCRIPT_WORLDS = {
     "flee": "marlax.envs.particle.world:ParticleWorld",
     "collect": "marlax.envs.grid.lbf:LevelBasedForaging",
     "cover": "marlax.envs.particle.simple_spread:SimpleSpread",
+    "builtin": "marlax.envs.football.env:Football",
 }
 
 
@@ -243,6 +260,11 @@ def reorder(x: jax.Array, order: np.ndarray) -> jax.Array:
 def scripted_view(env: MultiAgentEnv, agents: tuple[int, ...], name: str) -> TeamView:
     """``env`` for every agent but ``agents``, which act by the script ``name``."""
     chosen = script(name, env)
+    if chosen.needs_state:
+        raise MarlaxError(
+            f"script {name!r} records demonstrations only; football's own option controlled leaves "
+            "the other players to the built-in AI"
+        )
     agents = check_members(agents, env.spec, "scripted")
     members = tuple(i for i in range(env.spec.num_agents) if i not in agents)
     if not members:

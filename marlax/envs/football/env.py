@@ -39,6 +39,16 @@ limit; nonzero only on the last step, so its episode total is the cause), ``scor
 ``score_right`` int32. With ``shaping`` (the BMRL paper's terms, ``football/shaping.py``) also
 ``shaping_<term>`` per named term and ``unshaped_reward`` (summed over agents).
 
+Backward curricula (``marlax.curriculum``, ``docs/curriculum.md``): ``distance_to_goal`` is the
+BMRL paper's dist2goal, the ball's distance (in the pitch plane) to the centre ``(1, 0)`` of the
+opponent's goal, and 0 once the left team has scored in the episode (``score[0] > 0``), so a
+scoring demonstration ends at distance 0 (after a goal a full game restarts at the centre, an
+academy episode ends). ``goal_tolerance`` is 0: only a goal reaches it (no ball position short of
+the line counts). ``start_from`` starts an episode in a given state with its step count and score
+at 0 (so a start after a goal is not already at the goal and ``score_left`` counts the new
+episode's goals); the checkpoints collected stay the recorded episode's. The demonstration script
+is ``builtin`` (``marlax.envs.scripted``): the built-in AI, at skill 1, plays the agents' players.
+
 Modelled: the ball's height, gravity, bounces, drag and rolling; possession by control,
 interception of a passing ball, tackles, sliding tackles and kicks; sticky sprint, dribble and
 direction; passes to the best-placed teammate, lofted long and high passes, shots with an error
@@ -82,6 +92,8 @@ class Football(MultiAgentEnv):
         "unshaped_reward": "total",
     }
     episode_rates = {"goal_rate": ("goals_scored", "any")}
+    goal_tolerance = 0.0  # curricula: only a goal reaches the goal (distance 0)
+    demo_script = "builtin"  # envs.scripted: the built-in AI plays the agents' players
 
     def __init__(
         self,
@@ -193,6 +205,17 @@ class Football(MultiAgentEnv):
         script playing the left team (demonstrations, baselines)."""
         skill = jnp.where(jnp.asarray(self.teams.team) == 0, difficulty, jnp.asarray(self.teams.difficulty))
         return self.script(key, state, skill)[jnp.asarray(self.controlled)]
+
+    def distance_to_goal(self, state: FootballState) -> jax.Array:
+        """``[]`` float32: the ball's distance to the opponent's goal centre ``(1, 0)`` (the BMRL
+        paper's dist2goal), 0 once the left team has scored in the episode."""
+        d = jnp.linalg.norm(state.ball_pos[:2] - jnp.asarray([1.0, 0.0]))
+        return jnp.where(state.score[0] > 0, 0.0, d).astype(jnp.float32)
+
+    def start_from(self, state: FootballState) -> tuple[jax.Array, FootballState]:
+        """An episode from ``state`` with its step count and score at 0 (module docstring)."""
+        state = state.replace(step=jnp.zeros((), jnp.int32), score=jnp.zeros((2,), jnp.int32))
+        return self.observe(state), state
 
     def step(self, key: jax.Array, state: FootballState, actions: jax.Array):
         p = self.teams.num_players
