@@ -142,12 +142,7 @@ def render(name: str, results: pathlib.Path = rt.RESULTS) -> str:
 
 def with_section(text: str, name: str, section: str) -> str:
     """``text`` with the marked section ``name`` replaced by ``section`` (exactly one pair of markers)."""
-    start, end = markers(name)
-    if text.count(start) != 1 or text.count(end) != 1:
-        raise ValueError(f"the page must hold exactly one {start} and one {end}")
-    head, rest = text.split(start)
-    _, tail = rest.split(end)
-    return f"{head}{start}\n{section}{end}{tail}"
+    return rt.replace_marked(text, *markers(name), section, "the page")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -773,9 +773,18 @@ def split_readme(text: str) -> tuple[str, str, str]:
     return head, body, tail
 
 
+def replace_marked(text: str, start: str, end: str, body: str, where: str) -> str:
+    """``text`` with what lies between the markers ``start`` and ``end`` replaced by ``body``; ``where``
+    (the page's name) must hold exactly one pair of them."""
+    if text.count(start) != 1 or text.count(end) != 1:
+        raise ValueError(f"{where} must hold exactly one {start} and one {end}")
+    head, rest = text.split(start)
+    _, tail = rest.split(end)
+    return f"{head}{start}\n{body}{end}{tail}"
+
+
 def with_section(text: str, section: str) -> str:
-    head, _, tail = split_readme(text)
-    return f"{head}{START}\n{section}{END}{tail}"
+    return replace_marked(text, START, END, section, "README.md")
 
 
 def main(argv: list[str] | None = None) -> int:
