@@ -42,6 +42,100 @@ ACADEMY = (
 POLICIES = ("random", "builtin", "run_and_shoot")
 
 
+def run_and_shoot(env, state):
+    """``[N]`` actions of the simple script (``scripted.run_and_shoot``) for the agents' players."""
+    import jax.numpy as jnp
+
+    from marlax.envs.football import scripted
+
+    me = jnp.asarray(env.controlled)
+    has = state.owner == me
+    return scripted.run_and_shoot(state.pos[me], state.ball_pos, has, state.direction[me], state.sprint[me])
+
+
+def program(env, limit):
+    """``(policy index, keys [E]) -> (length, scored, conceded, end cause)`` each ``[E]``: one
+    episode per key of the policy ``POLICIES[index]``, vmapped and compiled."""
+    import jax
+    import jax.numpy as jnp
+
+    from marlax.envs.football import constants as C
+
+    n = env.spec.num_agents
+
+    def episode(policy, key):
+        reset_key, key = jax.random.split(key)
+        _, state = env.reset(reset_key)
+
+        def act(key, state):
+            return jax.lax.switch(
+                policy,
+                [
+                    lambda: jax.random.randint(key, (n,), 0, C.NUM_ACTIONS),
+                    lambda: env.agent_script(key, state, 1.0),
+                    lambda: run_and_shoot(env, state),
+                ],
+            )
+
+        def body(carry, key):
+            state, alive, length, scored, conceded, cause = carry
+            k_act, k_step = jax.random.split(key)
+            _, state, _, terminated, truncated, info = env.step(k_step, state, act(k_act, state))
+            length = length + alive
+            scored = scored + alive * info["goals_scored"]
+            conceded = conceded + alive * info["goals_conceded"]
+            cause = jnp.where(alive > 0, info["end_cause"], cause)
+            alive = alive * (1.0 - (terminated | truncated))
+            return (state, alive, length, scored, conceded, cause), None
+
+        zero = jnp.zeros(())
+        init = (state, jnp.ones(()), zero, zero, zero, jnp.zeros((), jnp.int32))
+        (_, _, length, scored, conceded, cause), _ = jax.lax.scan(body, init, jax.random.split(key, limit))
+        return length, scored, conceded, cause
+
+    return jax.jit(jax.vmap(episode, in_axes=(None, 0)))
+
+
+def summary(length, scored, conceded, cause) -> dict:
+    """Goal rate, mean goals conceded, mean length and the share of each end cause, of ``[E]`` arrays."""
+    import numpy as np
+
+    from marlax.envs.football import constants as C
+
+    cause = np.asarray(cause)
+    return {
+        "goal_rate": float((np.asarray(scored) > 0).mean()),
+        "conceded_mean": float(np.asarray(conceded).mean()),
+        "length_mean": float(np.asarray(length).mean()),
+        "end_causes": {c: float((cause == i).mean()) for i, c in enumerate(C.END_CAUSES) if i},
+    }
+
+
+def scenario_row(name: str, episodes: int, seed: int, max_steps: int = 0) -> dict:
+    """The three policies' :func:`summary` in ``football-v0``'s scenario ``name``, with timings."""
+    import jax
+    import jax.numpy as jnp
+
+    import marlax
+
+    options = {"max_steps": max_steps} if max_steps else {}
+    env = marlax.make("football-v0", scenario=name, **options)
+    run = program(env, env.spec.episode_limit)
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    t0 = time.perf_counter()
+    compiled = run.lower(jnp.int32(0), keys).compile()
+    row = {
+        "agents": env.spec.num_agents,
+        "limit": env.spec.episode_limit,
+        "compile_s": round(time.perf_counter() - t0, 1),
+    }
+    for index, policy in enumerate(POLICIES):
+        t0 = time.perf_counter()
+        row[policy] = summary(*jax.device_get(compiled(jnp.int32(index), keys)))
+        row[policy]["run_s"] = round(time.perf_counter() - t0, 2)
+    return row
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenarios", default=",".join(ACADEMY), help="comma-separated scenario names")
@@ -51,98 +145,10 @@ def main() -> None:
     common.add_output_arg(parser)
     args = parser.parse_args()
 
-    import jax
-    import jax.numpy as jnp
-
-    import marlax
-    from marlax.envs.football import constants as C
-
-    def run_and_shoot(env, state):
-        """``[N]`` actions of the simple script."""
-        me = jnp.asarray(env.controlled)
-        pos = state.pos[me]
-        has = state.owner == me
-        goal = jnp.asarray([1.0, 0.0])
-        target = jnp.where(has[:, None], goal[None], state.ball_pos[None, :2])
-        to = target - pos
-        best = 1 + jnp.argmax(to @ jnp.asarray(C.DIRECTIONS[1:]).T, axis=-1)
-        move = jnp.where(
-            (best == state.direction[me]) & ~state.sprint[me], C.SPRINT, best
-        )  # turn first, then sprint
-        shoot = has & (jnp.linalg.norm(goal - pos, axis=-1) < 0.3)
-        return jnp.where(shoot, C.SHOT, move).astype(jnp.int32)
-
-    def program(env, limit):
-        n = env.spec.num_agents
-
-        def episode(policy, key):
-            reset_key, key = jax.random.split(key)
-            _, state = env.reset(reset_key)
-
-            def act(key, state):
-                return jax.lax.switch(
-                    policy,
-                    [
-                        lambda: jax.random.randint(key, (n,), 0, C.NUM_ACTIONS),
-                        lambda: env.agent_script(key, state, 1.0),
-                        lambda: run_and_shoot(env, state),
-                    ],
-                )
-
-            def body(carry, key):
-                state, alive, length, scored, conceded, cause = carry
-                k_act, k_step = jax.random.split(key)
-                _, state, _, terminated, truncated, info = env.step(k_step, state, act(k_act, state))
-                length = length + alive
-                scored = scored + alive * info["goals_scored"]
-                conceded = conceded + alive * info["goals_conceded"]
-                cause = jnp.where(alive > 0, info["end_cause"], cause)
-                alive = alive * (1.0 - (terminated | truncated))
-                return (state, alive, length, scored, conceded, cause), None
-
-            init = (
-                state,
-                jnp.ones(()),
-                jnp.zeros(()),
-                jnp.zeros(()),
-                jnp.zeros(()),
-                jnp.zeros((), jnp.int32),
-            )
-            (_, _, length, scored, conceded, cause), _ = jax.lax.scan(
-                body, init, jax.random.split(key, limit)
-            )
-            return length, scored, conceded, cause
-
-        return jax.jit(jax.vmap(episode, in_axes=(None, 0)))
-
     start = time.perf_counter()
     results = {}
-    names = common.parse_names(args.scenarios)
-    for name in names:
-        options = {"max_steps": args.max_steps} if args.max_steps else {}
-        env = marlax.make("football-v0", scenario=name, **options)
-        run = program(env, env.spec.episode_limit)
-        keys = jax.random.split(jax.random.PRNGKey(args.seed), args.episodes)
-        t0 = time.perf_counter()
-        compiled = run.lower(jnp.int32(0), keys).compile()
-        compile_s = time.perf_counter() - t0
-        row = {
-            "agents": env.spec.num_agents,
-            "limit": env.spec.episode_limit,
-            "compile_s": round(compile_s, 1),
-        }
-        for index, policy in enumerate(POLICIES):
-            t0 = time.perf_counter()
-            length, scored, conceded, cause = jax.device_get(compiled(jnp.int32(index), keys))
-            causes = {c: float((cause == i).mean()) for i, c in enumerate(C.END_CAUSES) if i}
-            row[policy] = {
-                "goal_rate": float((scored > 0).mean()),
-                "conceded_mean": float(conceded.mean()),
-                "length_mean": float(length.mean()),
-                "end_causes": causes,
-                "run_s": round(time.perf_counter() - t0, 2),
-            }
-        results[name] = row
+    for name in common.parse_names(args.scenarios):
+        results[name] = row = scenario_row(name, args.episodes, args.seed, args.max_steps)
         print(name, {p: row[p]["goal_rate"] for p in POLICIES}, file=sys.stderr)
     out = {
         "benchmark": "football_policies",

@@ -11,7 +11,9 @@ side alone. The references (:data:`REFERENCES`):
 * ``lbf-v0``: lbforaging 2.0.0's ``ForagingEnv``;
 * ``rware-v0``: rware 2.0.0's ``Warehouse`` with flattened observations;
 * ``jaxmarl/...`` (SMAX maps, MPE): JaxMARL's own ``reset`` and ``step`` (its auto-reset
-  included) on its per-agent dictionaries, ``vmap``-ped over the episodes.
+  included) on its per-agent dictionaries, ``vmap``-ped over the episodes;
+* ``football-v0``: the real Google Research Football, one engine per episode in worker processes
+  (:mod:`marlax.interop.gfootball`; install it with ``scripts/install_gfootball.sh``).
 
 The policy acts on the reference's observations (each agent's vector padded with zeros to the
 width it was trained with) and, where the reference has them, its valid actions as the mask
@@ -69,6 +71,7 @@ REFERENCES = {
     "simple_tag-v4": "mpe2 simple_tag_v4",
     "lbf-v0": "lbforaging ForagingEnv",
     "rware-v0": "rware Warehouse",
+    "football-v0": "gfootball 2.10.2 (the real GRF)",
 }
 """marlax ids with a reference package and the environment each is played in; the ``jaxmarl/...``
 ids are played in JaxMARL's own environment."""
@@ -431,6 +434,54 @@ def _rware(env_id: str, world: MultiAgentEnv, options: dict[str, Any], size: int
     return HostBatch(world, size, lambda: Warehouse(**kwargs), reset_one, step_one, rware_state)
 
 
+class GRFReference:
+    """``B`` real GRF environments (:class:`marlax.interop.gfootball.GRFBatch`) as a :class:`Batch`:
+    GRF's ``simple115v2`` observations, its rewards and episode ends; every action is valid.
+
+    GRF moves its agents between players by its own rule, so the check compares every field of
+    ``simple115v2`` but the active player (``compared``); the policy sees GRF's own.
+    """
+
+    compared = np.r_[0:97, 108:115]
+
+    def __init__(self, world: MultiAgentEnv, options: dict[str, Any], size: int, seed: int):
+        from marlax.interop.gfootball import GRFBatch
+
+        self.world = world
+        self.grf = GRFBatch(options["scenario"], options["controlled"], options["rewards"], size, seed)
+        padding = _padding_mask(world)
+        self._mask = np.broadcast_to(padding, (size, *padding.shape)).copy()
+
+    def reset(self, seeds: Sequence[int]) -> Steps:
+        obs = self.grf.reset(seeds)
+        n = self.world.spec.num_agents
+        return Steps(
+            obs, self._mask.copy(), np.zeros((len(seeds), n), np.float32), np.zeros(len(seeds), bool)
+        )
+
+    def step(self, actions: np.ndarray, alive: np.ndarray) -> Steps:
+        obs, reward, done = self.grf.step(np.asarray(actions), alive)
+        return Steps(obs, self._mask.copy(), reward, done)
+
+    def marlax_state(self, index: int) -> Any:
+        from marlax.interop.gfootball import state_from_raw
+
+        world = self.world
+        return state_from_raw(self.grf.raw[index], world.teams, world.limit)  # type: ignore[attr-defined]
+
+    def entities(self) -> Any:
+        states = [self.marlax_state(b) for b in range(self.grf.size)]
+        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[self.world.entities(s) for s in states])
+
+    def close(self) -> None:
+        self.grf.close()
+
+
+def _gfootball(env_id: str, world: MultiAgentEnv, options: dict[str, Any], size: int, seed: int) -> Batch:
+    kwargs = _translate(env_id, options, ["scenario", "controlled", "rewards"])
+    return GRFReference(world, {**options, **kwargs}, size, seed)
+
+
 _BUILDERS = {
     "simple_spread-v3": _mpe2,
     "simple_spread-v4": _mpe2,
@@ -452,6 +503,8 @@ def batch(env_id: str, world: MultiAgentEnv, given: dict[str, Any], size: int, s
         )
     if env_id.startswith("jaxmarl/"):
         return JaxMARLBatch(world, size, seed)
+    if env_id == "football-v0":
+        return _gfootball(env_id, world, _options(env_id, dict(given)), size, seed)
     return _BUILDERS[env_id](env_id, world, _options(env_id, dict(given)), size)
 
 
@@ -461,7 +514,8 @@ def check(
     """marlax's world must observe the converted state of the first reference environment as the
     reference observed it (``observe``: ``world.observe``, compiled once by the caller)."""
     ours = np.asarray((observe or jax.jit(world.observe))(refs.marlax_state(0)))
-    diff = float(np.abs(ours - steps.obs[0]).max())
+    columns = getattr(refs, "compared", slice(None))  # what both worlds define alike
+    diff = float(np.abs(ours[..., columns] - steps.obs[0][..., columns]).max())
     if not diff <= OBS_ATOL:
         raise MarlaxError(
             f"{reference_name(env_id)} observes its first state differently from marlax's {env_id} "
@@ -510,26 +564,30 @@ def play(
     horizon = world.spec.episode_limit or DEFAULT_HORIZON
     seeds = jax.tree_util.tree_leaves(params)[0].shape[0]
     returns, lengths = np.zeros((seeds, episodes)), np.zeros((seeds, episodes))
-    for s in range(seeds):
-        actor = jax.tree_util.tree_map(lambda p, s=s: p[s], params)["actor"]
-        steps = refs.reset([seed + SEED_STRIDE * s + e for e in range(episodes)])
-        check(env_id, world, refs, steps, observe)
-        key = jax.random.PRNGKey(seed + s + EVAL_SEED_OFFSET)
-        carry = policy.initial_carry((episodes,))
-        alive = np.ones(episodes, bool)
-        for t in range(horizon):
-            if not alive.any():
-                break
-            key, sub = jax.random.split(key)
-            entities = refs.entities() if policy.needs_entities else None
-            first = np.full(episodes, t == 0)
-            action, carry = act(
-                actor, jax.random.split(sub, episodes), steps.obs, steps.mask, carry, first, entities
-            )
-            steps = refs.step(np.asarray(action), alive)
-            returns[s] += steps.reward.sum(axis=1) * alive
-            lengths[s] += alive
-            alive &= ~steps.done
+    try:
+        for s in range(seeds):
+            actor = jax.tree_util.tree_map(lambda p, s=s: p[s], params)["actor"]
+            steps = refs.reset([seed + SEED_STRIDE * s + e for e in range(episodes)])
+            check(env_id, world, refs, steps, observe)
+            key = jax.random.PRNGKey(seed + s + EVAL_SEED_OFFSET)
+            carry = policy.initial_carry((episodes,))
+            alive = np.ones(episodes, bool)
+            for t in range(horizon):
+                if not alive.any():
+                    break
+                key, sub = jax.random.split(key)
+                entities = refs.entities() if policy.needs_entities else None
+                first = np.full(episodes, t == 0)
+                action, carry = act(
+                    actor, jax.random.split(sub, episodes), steps.obs, steps.mask, carry, first, entities
+                )
+                steps = refs.step(np.asarray(action), alive)
+                returns[s] += steps.reward.sum(axis=1) * alive
+                lengths[s] += alive
+                alive &= ~steps.done
+    finally:
+        if hasattr(refs, "close"):
+            refs.close()  # worker processes (the real GRF's) end with the evaluation
     return {"return": returns, "length": lengths}
 
 

@@ -79,7 +79,8 @@ SLIDE_STUN = 8  # steps a slider lies on the ground
 KICK_COOLDOWN = 4  # steps after a kick before the kicker may control the ball again
 
 # Ball: gravity, drag in the air, rolling friction on the ground, bounce.
-GRAVITY = 9.81 * 0.1**2 / 52.5  # per step squared
+HEIGHT_METRES = 52.5  # metres per unit of the ball's height (the pitch's half length, as for x)
+GRAVITY = 9.81 * 0.1**2 / HEIGHT_METRES  # per step squared
 AIR_DRAG = 0.995
 ROLL_DAMPING = 0.96  # horizontal speed kept per step while rolling
 BOUNCE = 0.45  # share of vertical speed kept in a bounce
@@ -116,3 +117,10 @@ STEEP_FALL = 0.01  # vertical speed (per step) from which a landing takes the fu
 LONG_PASS_SPEED = 0.035  # horizontal speed of a long (lofted) pass
 HIGH_PASS_SPEED = 0.025  # ... and of a high pass, which flies longer and higher
 LOFT_AIM = 0.85  # lofted passes land this share of the way to the receiver, then roll on
+
+# What gfootball 2.10.2's engine does with a scenario file, measured on its first observations:
+# it places each player at the file's position scaled by these (its formation's pitch is a
+# little larger than the observation's), the ball at the file's spot unscaled and loose, and it
+# reports the ball's height as its centre's, in metres (``BALL_REST_Z`` when it lies on the grass).
+PLAYER_SCALE = (1.011029, 1.01627)
+BALL_REST_Z = 0.110616

@@ -100,7 +100,7 @@ class Football(MultiAgentEnv):
         scenario: str = "academy_3_vs_1_with_keeper",
         controlled: int = 0,
         difficulty: float = -1.0,
-        left_difficulty: float = 1.0,
+        left_difficulty: float = -1.0,
         rewards: str = "scoring",
         max_steps: int = 0,
         shaping: tuple[str, ...] = (),
@@ -123,7 +123,8 @@ class Football(MultiAgentEnv):
             controlled: agents: the first K left players, outfield first; 0 means every left outfield player.
             difficulty: the right team's built-in AI skill in [0, 1]; -1 means the scenario's
                 (GRF's right_team_difficulty).
-            left_difficulty: skill of the left players the agents do not control (GRF's left_team_difficulty).
+            left_difficulty: skill in [0, 1] of the left players the agents do not control; -1 means
+                the scenario's (GRF's left_team_difficulty).
             rewards: scoring (+1 goal, -1 conceded) or scoring,checkpoints (GRF's checkpoint reward added).
             max_steps: episode limit in steps; 0 means the scenario's (GRF's game_duration).
             shaping: BMRL reward shaping terms (possession, score, out, passes, yellow, position), or none.
@@ -143,8 +144,10 @@ class Football(MultiAgentEnv):
             raise MarlaxError(
                 f"football: difficulty must be in [0, 1] (or -1: the scenario's), got {difficulty}"
             )
-        if not 0.0 <= left_difficulty <= 1.0:
-            raise MarlaxError(f"football: left_difficulty must be in [0, 1], got {left_difficulty}")
+        if left_difficulty != -1.0 and not 0.0 <= left_difficulty <= 1.0:
+            raise MarlaxError(
+                f"football: left_difficulty must be in [0, 1] (or -1: the scenario's), got {left_difficulty}"
+            )
         reward_kind = ",".join(part.strip() for part in str(rewards).split(","))
         if reward_kind not in REWARDS:
             raise MarlaxError(f"football: rewards must be one of {', '.join(REWARDS)}, got {rewards!r}")
@@ -164,7 +167,8 @@ class Football(MultiAgentEnv):
         }
         self.shaping = shaping_terms.check(shaping, self.coefficients)
         skill = self.scenario.difficulty if difficulty == -1.0 else float(difficulty)
-        self.teams: Teams = scenarios.build_teams(self.scenario, controlled, skill, float(left_difficulty))
+        left_skill = self.scenario.left_difficulty if left_difficulty == -1.0 else float(left_difficulty)
+        self.teams: Teams = scenarios.build_teams(self.scenario, controlled, skill, left_skill)
         self.difficulty = skill
         self.checkpoints = reward_kind == "scoring,checkpoints"
         self.limit = int(max_steps) if max_steps else self.scenario.limit

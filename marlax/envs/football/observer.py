@@ -6,7 +6,8 @@ the left team, so GRF's mirroring for right-team agents never applies):
 * ``[0:22]`` left team positions, ``(x, y)`` per player slot 0..10 in the scenario's order;
 * ``[22:44]`` left team directions (velocity per step);
 * ``[44:66]`` right team positions; ``[66:88]`` right team directions;
-* ``[88:91]`` ball ``(x, y, z)``; ``[91:94]`` ball direction;
+* ``[88:91]`` ball ``(x, y, z)``, ``z`` the height of its centre in metres as GRF reports it
+  (``C.BALL_REST_Z`` on the grass); ``[91:94]`` ball direction, its ``z`` in metres per step;
 * ``[94:97]`` ball ownership one-hot: none, left, right;
 * ``[97:108]`` active player one-hot over the left team's 11 slots: agent ``i``'s own player;
 * ``[108:115]`` game mode one-hot (GRF's 7 modes).
@@ -37,6 +38,12 @@ def _slots(values: jax.Array, count: int) -> jax.Array:
     return jnp.concatenate([values.astype(jnp.float32), pad]).reshape(-1)
 
 
+def ball_metres(value: jax.Array, rest: float) -> jax.Array:
+    """``[3]``: a ball position or velocity with its height turned from pitch units into GRF's
+    metres (above ``rest``, the centre's height on the grass)."""
+    return jnp.concatenate([value[:2], rest + C.HEIGHT_METRES * value[2:3]]).astype(jnp.float32)
+
+
 def shared_part(state: FootballState, teams: Teams) -> tuple[jax.Array, jax.Array]:
     """``([97], [7])``: everything before the active player slot, and the game mode one-hot."""
     nl = teams.num_left
@@ -47,8 +54,8 @@ def shared_part(state: FootballState, teams: Teams) -> tuple[jax.Array, jax.Arra
             _slots(state.vel[:nl], nl),
             _slots(state.pos[nl:], teams.num_right),
             _slots(state.vel[nl:], teams.num_right),
-            state.ball_pos,
-            state.ball_vel,
+            ball_metres(state.ball_pos, C.BALL_REST_Z),
+            ball_metres(state.ball_vel, 0.0),
             jax.nn.one_hot(owner_team + 1, 3, dtype=jnp.float32),
         ]
     )

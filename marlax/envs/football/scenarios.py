@@ -6,8 +6,8 @@ its own frame (its keeper at ``x = -1``), which :func:`build_teams` turns around
 ball, as GRF's academy files configure (``end_episode_on_score``, ``..._out_of_play``,
 ``..._possession_change``); full games play on through restarts to their limit.
 
-``academy_counterattack_*`` follow GRF's idea (four attackers break against one defender, two in
-the hard one, the other players far behind) with positions chosen here; ``academy_5_vs_2_with_keeper``
+Every scenario GRF ships (the academy files, ``5_vs_5`` and the 11 vs 11 games) has the players,
+roles, ball spot, limit and difficulties of its file; ``academy_5_vs_2_with_keeper``
 and ``academy_2_vs_3_with_keeper`` are not GRF's: five attackers (the carrier at the top of the box,
 two wide, two behind) against two centre backs and a keeper, and two attackers against three
 centre backs and a keeper, all starting 0.12-0.38 from goal as GRF's ``3_vs_1`` does.
@@ -39,7 +39,8 @@ class Scenario:
         limit: steps of an episode (GRF's ``game_duration``).
         academy: the episode ends on a goal, out of play or possession change.
         difficulty: GRF's ``right_team_difficulty`` for this scenario.
-        kick_off: the game starts with the left team's kick-off (full games).
+        left_difficulty: GRF's ``left_team_difficulty`` (the built-in AI's skill for the left
+            players no agent controls).
     """
 
     name: str
@@ -49,7 +50,7 @@ class Scenario:
     limit: int = 400
     academy: bool = True
     difficulty: float = 0.6
-    kick_off: bool = False
+    left_difficulty: float = 1.0
 
 
 _KEEPER: tuple[Player, ...] = ((-1.0, 0.0, C.GK),)
@@ -70,37 +71,45 @@ _FORMATION_11: tuple[Player, ...] = (
     (-0.184212, -0.10568, C.CM),
     (-0.267574, 0.0, C.CM),
     (-0.184212, 0.10568, C.CM),
-    (-0.010000, -0.21610, C.LM),
+    (-0.01, -0.2161, C.LM),
 )
-# The right team's kick-off formation keeps its forwards out of the centre circle.
+# The second team of GRF's 11 vs 11 files: its forwards stand back from the ball.
 _FORMATION_11_AWAY: tuple[Player, ...] = (
     _FORMATION_11[0],
-    (-0.2, 0.1, C.RM),
-    (-0.2, -0.1, C.CF),
+    (-0.05, 0.0, C.RM),
+    (-0.01, 0.216102, C.CF),
     *_FORMATION_11[3:10],
-    (-0.2, -0.25, C.LM),
+    (-0.01, -0.2161, C.LM),
 )
 _COUNTER_LEFT: tuple[Player, ...] = (
     *_KEEPER,
     *_BACK_FOUR,
     (-0.434, -0.10568, C.CM),
     (-0.434, 0.10568, C.CM),
-    (0.1, 0.0, C.AM),
-    (0.2, -0.3, C.LM),
-    (0.2, 0.3, C.RM),
-    (0.25, -0.1, C.CF),
+    (0.5, -0.3161, C.CM),
+    (0.25, -0.1, C.LM),
+    (0.25, 0.1, C.RM),
+    (0.35, 0.316102, C.CF),
 )
-# The right team's others were caught upfield (own frame: positive x is the left team's half).
-_COUNTER_RIGHT_UPFIELD: tuple[Player, ...] = (
-    (0.1, -0.25, C.LB),
-    (0.1, 0.25, C.RB),
-    (0.2, -0.1, C.DM),
-    (0.35, 0.0, C.CM),
-    (0.4, -0.2, C.CM),
-    (0.4, 0.2, C.CM),
-    (0.55, -0.3, C.LM),
-    (0.55, 0.3, C.RM),
-)
+
+
+def _counter_right(second_back: float) -> tuple[Player, ...]:
+    """The right team of GRF's counterattack files (own frame): one centre back caught upfield in
+    the easy one (``second_back = 0.4``), both back (``-0.4``) in the hard one."""
+    return (
+        (-1.0, 0.0, C.GK),
+        (0.128, -0.19576, C.LB),
+        (second_back, -0.06356, C.CB),
+        (-0.4, 0.063559, C.CB),
+        (0.128, -0.19576, C.RB),
+        (0.365, -0.10568, C.CM),
+        (0.282, 0.0, C.CM),
+        (0.365, 0.10568, C.CM),
+        (0.54, -0.3161, C.LM),
+        (0.51, 0.0, C.RM),
+        (0.54, 0.316102, C.CF),
+    )
+
 
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
@@ -127,13 +136,13 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "academy_pass_and_shoot_with_keeper",
             ball=(0.7, -0.28),
-            left=(*_KEEPER, (0.7, 0.0, C.CM), (0.7, -0.3, C.CM)),
+            left=(*_KEEPER, (0.7, 0.0, C.CB), (0.7, -0.3, C.CB)),
             right=((-1.0, 0.0, C.GK), (-0.75, 0.3, C.CB)),
         ),
         Scenario(
             "academy_run_pass_and_shoot_with_keeper",
             ball=(0.7, -0.28),
-            left=(*_KEEPER, (0.7, 0.0, C.CM), (0.7, -0.3, C.CM)),
+            left=(*_KEEPER, (0.7, 0.0, C.CB), (0.7, -0.3, C.CB)),
             right=((-1.0, 0.0, C.GK), (-0.75, 0.1, C.CB)),
         ),
         Scenario(
@@ -146,13 +155,13 @@ SCENARIOS: dict[str, Scenario] = {
             "academy_counterattack_easy",
             ball=(0.26, -0.11),
             left=_COUNTER_LEFT,
-            right=((-1.0, 0.0, C.GK), (-0.6, 0.05, C.CB), (0.3, 0.0, C.CB), *_COUNTER_RIGHT_UPFIELD),
+            right=_counter_right(0.4),
         ),
         Scenario(
             "academy_counterattack_hard",
             ball=(0.26, -0.11),
             left=_COUNTER_LEFT,
-            right=((-1.0, 0.0, C.GK), (-0.6, 0.05, C.CB), (-0.55, 0.2, C.CB), *_COUNTER_RIGHT_UPFIELD),
+            right=_counter_right(-0.4),
         ),
         Scenario(
             "academy_5_vs_2_with_keeper",
@@ -176,11 +185,18 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "5_vs_5",
             ball=(0.0, 0.0),
-            left=(*_KEEPER, (-0.5, -0.1, C.CB), (-0.5, 0.1, C.CB), (-0.25, 0.0, C.CM), (0.0, -0.02, C.CF)),
-            right=(*_KEEPER, (-0.5, -0.1, C.CB), (-0.5, 0.1, C.CB), (-0.25, 0.0, C.CM), (-0.2, 0.02, C.CF)),
+            left=(*_KEEPER, (0.0, 0.02, C.RM), (0.0, -0.02, C.CF), (-0.1, -0.1, C.LB), (-0.1, 0.1, C.CB)),
+            right=(
+                *_KEEPER,
+                (-0.04, 0.04, C.RM),
+                (-0.04, -0.04, C.CF),
+                (-0.1, -0.1, C.LB),
+                (-0.1, 0.1, C.CB),
+            ),
             limit=3000,
             academy=False,
-            kick_off=True,
+            difficulty=0.05,
+            left_difficulty=0.05,
         ),
         Scenario(
             "11_vs_11_easy_stochastic",
@@ -190,7 +206,6 @@ SCENARIOS: dict[str, Scenario] = {
             limit=3000,
             academy=False,
             difficulty=0.05,
-            kick_off=True,
         ),
         Scenario(
             "11_vs_11_hard_stochastic",
@@ -200,7 +215,6 @@ SCENARIOS: dict[str, Scenario] = {
             limit=3000,
             academy=False,
             difficulty=0.95,
-            kick_off=True,
         ),
     )
 }
@@ -236,7 +250,8 @@ def build_teams(scenario: Scenario, controlled: int, difficulty: float, left_dif
             f"{num_left} players; 0 means the {outfield} outfield players), got {controlled}"
         )
     right = np.asarray([(-x, -y) for x, y, _ in scenario.right], np.float32).reshape(-1, 2)
-    home = np.concatenate([np.asarray([(x, y) for x, y, _ in scenario.left], np.float32), right])
+    left = np.asarray([(x, y) for x, y, _ in scenario.left], np.float32)
+    home = (np.concatenate([left, right]) * np.asarray(C.PLAYER_SCALE, np.float32)).astype(np.float32)
     team = np.asarray([0] * num_left + [1] * num_right, np.int32)
     role = np.concatenate([left_roles, np.asarray([p[2] for p in scenario.right], np.int32)])
     skill = np.where(team == 0, left_difficulty, difficulty).astype(np.float32)
@@ -244,18 +259,12 @@ def build_teams(scenario: Scenario, controlled: int, difficulty: float, left_dif
 
 
 def start_state(scenario: Scenario, teams: Teams) -> FootballState:
-    """The scenario's start: players at their positions, still; the ball at its spot.
-
-    A player within ``2 * CONTROL_DIST`` of the ball has it (GRF's files put the ball at an
-    attacker's feet). Full games start with the left team's kick-off.
-    """
+    """The scenario's start, as GRF's first observation shows it: players at their (scaled)
+    positions, still; the ball loose on its spot, in normal play (full games too). An attacker
+    at the ball takes it in the first step."""
     p = teams.num_players
     home = jnp.asarray(teams.home)
     ball = jnp.asarray([*scenario.ball, 0.0], jnp.float32)
-    dist = jnp.linalg.norm(home - ball[None, :2], axis=-1)
-    near = jnp.argmin(dist)
-    owner = jnp.where(dist[near] <= 2 * C.CONTROL_DIST, near, -1).astype(jnp.int32)
-    mode = C.KICK_OFF if scenario.kick_off else C.NORMAL
     return FootballState(
         step=jnp.zeros((), jnp.int32),
         pos=home,
@@ -267,11 +276,9 @@ def start_state(scenario: Scenario, teams: Teams) -> FootballState:
         cooldown=jnp.zeros((p,), jnp.int32),
         ball_pos=ball,
         ball_vel=jnp.zeros((3,), jnp.float32),
-        owner=owner,
-        last_touch=jnp.where(owner >= 0, jnp.asarray(teams.team)[jnp.maximum(owner, 0)], -1).astype(
-            jnp.int32
-        ),
-        game_mode=jnp.asarray(mode, jnp.int32),
+        owner=jnp.asarray(-1, jnp.int32),
+        last_touch=jnp.asarray(-1, jnp.int32),
+        game_mode=jnp.asarray(C.NORMAL, jnp.int32),
         mode_timer=jnp.zeros((), jnp.int32),
         score=jnp.zeros((2,), jnp.int32),
         checkpoints=jnp.zeros((len(teams.controlled),), jnp.int32),

@@ -174,3 +174,28 @@ def script_actions(
 
     hesitate = noise[0] < 0.4 * (1.0 - skill)
     return jnp.where(hesitate, C.IDLE, actions).astype(jnp.int32)
+
+
+def run_and_shoot(
+    pos: jax.Array, ball: jax.Array, has_ball: jax.Array, direction: jax.Array, sprint: jax.Array
+) -> jax.Array:
+    """``[N]`` actions of a simple script for ``N`` left players (a baseline, not the built-in AI):
+    the player on the ball runs at the goal and shoots within 0.3 of it, the others run at the
+    ball; each turns first, then sprints.
+
+    Args:
+        pos: ``[N, 2]`` the players' positions.
+        ball: ``[2]`` the ball's position.
+        has_ball: ``[N]`` bool, the player has the ball.
+        direction: ``[N]`` int, each player's sticky move direction (0 none, 1..8).
+        sprint: ``[N]`` bool, each player's sticky sprint.
+
+    It reads only what both ``football-v0`` and the real GRF show (positions, the ball, its owner
+    and the player's own sticky actions), so the same script plays in either world.
+    """
+    goal = jnp.asarray([1.0, 0.0])
+    target = jnp.where(has_ball[:, None], goal[None], jnp.asarray(ball)[None, :2])
+    best = 1 + jnp.argmax((target - pos) @ jnp.asarray(C.DIRECTIONS[1:]).T, axis=-1)
+    move = jnp.where((best == direction) & ~sprint, C.SPRINT, best)
+    shoot = has_ball & (jnp.linalg.norm(goal - pos, axis=-1) < 0.3)
+    return jnp.where(shoot, C.SHOT, move).astype(jnp.int32)

@@ -35,7 +35,7 @@ def test_start_from_sets_step_zero_and_observes_the_state():
     obs, started = env.start_from(moved)
     assert int(started.step) == 0 and list(np.asarray(started.score)) == [0, 0]
     np.testing.assert_array_equal(np.asarray(obs), np.asarray(env.observe(started)))
-    np.testing.assert_allclose(np.asarray(obs)[0, 88:91], [0.7, 0.1, 0.0])
+    np.testing.assert_allclose(np.asarray(obs)[0, 88:91], [0.7, 0.1, C.BALL_REST_Z])  # on the grass
     np.testing.assert_array_equal(np.asarray(started.pos), np.asarray(moved.pos))
     assert float(env.distance_to_goal(started)) > 0  # a recorded goal does not carry over
     _, after, *_ = step(jax.random.PRNGKey(1), started, jnp.zeros((3,), jnp.int32))

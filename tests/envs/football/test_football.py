@@ -53,8 +53,8 @@ def test_simple115v2_layout():
         np.testing.assert_allclose(row[44:48], right)
         np.testing.assert_array_equal(row[48:66], -1.0)
         np.testing.assert_array_equal(row[70:88], -1.0)
-        np.testing.assert_allclose(row[88:91], [0.62, 0.0, 0.0])
-        np.testing.assert_array_equal(row[94:97], [0, 1, 0])  # the left team has the ball
+        np.testing.assert_allclose(row[88:91], [0.62, 0.0, C.BALL_REST_Z])  # on the grass, in metres
+        np.testing.assert_array_equal(row[94:97], [1, 0, 0])  # loose at the start, as in GRF
         np.testing.assert_array_equal(row[108:115], np.eye(7)[C.NORMAL])
     # Each agent sees itself as the active player: outfield players 1, 2, 3 (the keeper is slot 0).
     np.testing.assert_array_equal(obs[:, 97:108], np.eye(11)[[1, 2, 3]])
@@ -80,7 +80,7 @@ def test_a_close_shot_into_an_empty_goal_scores():
     env, step = world("academy_empty_goal_close")
     for seed in range(3):
         _, state = env.reset(jax.random.PRNGKey(seed))
-        assert int(state.owner) == 1  # the ball starts at the attacker's feet
+        assert int(state.owner) == -1  # the ball starts loose at the attacker's feet
         for t in range(12):
             _, state, reward, terminated, truncated, info = step(
                 jax.random.PRNGKey(100 * seed + t), state, jnp.asarray([C.SHOT])
@@ -121,7 +121,7 @@ def test_restarts_of_a_full_game():
     env, step = world("5_vs_5")
     assert not env.spec.terminates
     _, start = env.reset(jax.random.PRNGKey(0))
-    assert int(start.game_mode) == C.KICK_OFF and int(env.teams.team[int(start.owner)]) == 0
+    assert int(start.game_mode) == C.NORMAL and int(start.owner) == -1  # GRF's first observation
     idle = jnp.zeros((env.spec.num_agents,), jnp.int32)
     key = jax.random.PRNGKey(2)
     keeper = int(np.flatnonzero((env.teams.team == 1) & (env.teams.role == C.GK))[0])
@@ -163,7 +163,8 @@ def test_checkpoint_reward_follows_grf():
     env = marlax.make("football-v0", scenario="academy_empty_goal_close", rewards="scoring,checkpoints")
     assert not env.spec.shared_reward
     _, state = env.reset(jax.random.PRNGKey(0))
-    state = state.replace(ball_pos=jnp.asarray([0.5, 0.0, 0.0]))  # 0.5 from goal: 6 zones reached
+    # The attacker has the ball 0.5 from goal: 6 zones reached.
+    state = state.replace(ball_pos=jnp.asarray([0.5, 0.0, 0.0]), owner=jnp.asarray(1, jnp.int32))
     reward, collected = env._checkpoint_reward(state, jnp.asarray(False))
     np.testing.assert_allclose(reward, [0.6], atol=1e-6)
     assert list(collected) == [6]

@@ -53,8 +53,10 @@ def shaped(state, actions=None):
 
 @pytest.fixture(scope="module")
 def start():
+    """The reset state once the attacker at the ball (player 1) has taken it."""
     env, _ = world()
-    return env.reset(jax.random.PRNGKey(0))[1]
+    state = env.reset(jax.random.PRNGKey(0))[1]
+    return state.replace(owner=jnp.asarray(1, jnp.int32), last_touch=jnp.asarray(0, jnp.int32))
 
 
 def test_possession_gained_and_lost(start):
