@@ -26,6 +26,7 @@ in parallel by :class:`marlax.interop.gfootball.GRFBatch` with uniform random ac
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -62,17 +63,26 @@ def end_cause(last: dict, limit: int) -> int:
     return C.END_CAUSES.index("possession_lost")  # GRF ends academy play when the defence wins the ball
 
 
+@functools.cache
+def _compiled_script() -> Any:
+    import jax
+
+    from marlax.envs.football import scripted
+
+    return jax.jit(scripted.run_and_shoot)
+
+
 def grf_actions(policy: str, raw: list[list[dict]], agents: int, rng: Any) -> Any:
     """``[B, N]`` GRF actions of ``policy`` from each environment's raw observations."""
     import numpy as np
 
-    from marlax.envs.football import scripted
     from marlax.interop import gfootball
 
     if policy == "random":
         return rng.integers(0, 19, size=(len(raw), agents))
     if policy == "builtin":
         return np.full((len(raw), agents), gfootball.BUILTIN_AI)
+    script = _compiled_script()
     out = np.zeros((len(raw), agents), np.int64)
     for b, views in enumerate(raw):
         active = np.asarray([v["active"] for v in views])
@@ -83,7 +93,7 @@ def grf_actions(policy: str, raw: list[list[dict]], agents: int, rng: Any) -> An
         moving = sticky[:, :8].any(axis=1)
         direction = np.where(moving, sticky[:, :8].argmax(axis=1) + 1, 0)
         ball = np.asarray(views[0]["ball"], np.float32)
-        out[b] = np.asarray(scripted.run_and_shoot(pos, ball, has, direction, sticky[:, 8].astype(bool)))
+        out[b] = np.asarray(script(pos, ball, has, direction, sticky[:, 8].astype(bool)))
     return out
 
 
@@ -128,6 +138,29 @@ def grf_side(
     return row
 
 
+def grf_speed(scenario: str, workers: int, rounds: int, seed: int) -> dict:
+    """GRF's own loop: ``workers`` engines stepped in parallel with uniform random actions for
+    ``rounds`` rounds, an ended episode reset at once (its reset timed too, as in training)."""
+    import numpy as np
+
+    from marlax.interop import gfootball
+
+    rng = np.random.default_rng(seed)
+    with gfootball.GRFBatch(scenario, 0, "scoring", workers, seed=seed) as grf:
+        grf.reset(range(workers))
+        t0 = time.perf_counter()
+        for r in range(rounds):
+            _, _, done = grf.step(rng.integers(0, 19, size=(workers, grf.agents)))
+            for b in np.flatnonzero(done):
+                grf.reset_one(int(b), seed + workers * (r + 1) + int(b))
+        seconds = time.perf_counter() - t0
+    return {
+        "workers": workers,
+        "steps": workers * rounds,
+        "env_steps_per_s": round(workers * rounds / seconds, 1),
+    }
+
+
 def marlax_speed(scenario: str, batch: int, steps: int, repeats: int) -> dict:
     """``football-v0`` env steps per second with uniform random actions, auto-reset, at ``batch``:
     the median of ``repeats`` timings of ``steps`` steps (each timing continues the last)."""
@@ -168,24 +201,24 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=4096, help="football-v0's batch for the speed figure")
     parser.add_argument("--steps", type=int, default=100, help="steps per speed timing")
     parser.add_argument("--repeats", type=int, default=5, help="speed timings (the median is reported)")
+    parser.add_argument("--grf-rounds", type=int, default=1000, help="rounds of GRF steps for its speed")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     common.add_output_arg(parser)
     args = parser.parse_args()
 
     start = time.perf_counter()
+    speed = {}  # first, before anything else has warmed or loaded the machine
+    for name in SPEED_SCENARIOS:
+        ours = marlax_speed(name, args.batch, args.steps, args.repeats)
+        theirs = grf_speed(name, args.workers, args.grf_rounds, args.seed)
+        ratio = common.ratio(ours["env_steps_per_s"], theirs["env_steps_per_s"])
+        speed[name] = {"football_v0": ours, "grf": theirs, "ratio": ratio}
     closeness = {}
     for name in common.parse_names(args.scenarios):
         ours = football_policies.scenario_row(name, args.episodes, args.seed)
         theirs = grf_side(name, args.episodes, args.workers, args.seed)
         closeness[name] = {"football_v0": ours, "grf": theirs}
         print(name, {p: (ours[p]["goal_rate"], theirs[p]["goal_rate"]) for p in theirs}, file=sys.stderr)
-    speed = {name: marlax_speed(name, args.batch, args.steps, args.repeats) for name in SPEED_SCENARIOS}
-    for name in SPEED_SCENARIOS:
-        random = grf_side(name, args.workers, args.workers, args.seed, ("random",))[
-            "random"
-        ]  # an episode an engine
-        speed[name]["grf_steps_per_s"] = random["steps_per_s"]
-        speed[name]["ratio"] = common.ratio(speed[name]["env_steps_per_s"], random["steps_per_s"])
     out = {
         "benchmark": "football_grf",
         "episodes": args.episodes,

@@ -175,6 +175,12 @@ class GRFBatch:
         self.raw = [raw for _, raw in replies]
         return np.stack([obs for obs, _ in replies])
 
+    def reset_one(self, index: int, seed: int) -> np.ndarray:
+        """A new episode in environment ``index`` alone (an auto-reset): its ``simple115v2`` ``[N, 115]``."""
+        obs, raw = self._ask([index], "reset", [seed])[0]
+        self.raw[index] = raw
+        return obs
+
     def step(
         self, actions: np.ndarray, alive: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
