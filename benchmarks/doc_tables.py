@@ -9,6 +9,10 @@ test suite checks the pages without the bench extra):
   learning against the backward curriculum on a sparse LBF task;
 * ``docs/learners_mat.md``, ``mat_vs_mappo``: ``benchmarks/mat_vs_mappo.py``, MAT beside MAPPO at
   the same budget on simple_spread and SMAX 3m;
+* ``docs/environments.md``, ``football_grf``: ``benchmarks/football_grf.py``, ``football-v0``
+  beside the real GRF (speed, and three policies' goal rates, lengths and end causes), and
+  ``football_transfer``: ``benchmarks/football_transfer.py``, MAPPO trained in ``football-v0``
+  played in GRF;
 * ``docs/networks.md``, ``neighbours``: ``benchmarks/networks.py --kinds gnn,egnn,e2gn2,mlp
   --agents 3,100``, the graph kinds with and without a neighbour cap.
 
@@ -117,11 +121,81 @@ def neighbours_section(data: dict[str, Any]) -> list[str]:
     return lines + rt.table(header, ["l"] + ["r"] * (len(header) - 1), rows)
 
 
+def football_grf_section(data: dict[str, Any]) -> list[str]:
+    speed_rows = []
+    for name, row in data["speed"].items():
+        ours, theirs = row["football_v0"], row["grf"]
+        speed_rows.append(
+            [
+                f"`{name}`",
+                f"{rt.count(ours['env_steps_per_s'])} (batch {ours['batch']})",
+                f"{rt.count(theirs['env_steps_per_s'])} ({rt.plural(theirs['workers'], 'engine')})",
+                rt.times(row["ratio"]),
+            ]
+        )
+    lines = [
+        f"Uniform random actions, env steps per second ({rt.load_text(data)}):",
+        "",
+        *rt.table(["scenario", "football-v0", "GRF's own loop", "ratio"], ["l", "r", "r", "r"], speed_rows),
+        "",
+        f"{data['episodes']} episodes per scenario, policy and world; `ours / GRF`. Ends: the share of "
+        "episodes ended by a goal scored, the ball out of play, the defence winning it, the limit:",
+        "",
+    ]
+
+    def pair(ours: float, theirs: float, fmt: str) -> str:
+        return f"{ours:{fmt}} / {theirs:{fmt}}"
+
+    rows = []
+    causes = ("scored", "out_of_play", "possession_lost", "time_limit")
+    for name, row in data["closeness"].items():
+        for policy in data["policies"]:
+            ours, theirs = row["football_v0"][policy], row["grf"][policy]
+            ends = [pair(ours["end_causes"][c], theirs["end_causes"][c], ".2f") for c in causes]
+            rows.append(
+                [
+                    f"`{name.removeprefix('academy_')}`",
+                    policy,
+                    pair(ours["goal_rate"], theirs["goal_rate"], ".2f"),
+                    pair(ours["length_mean"], theirs["length_mean"], ".0f"),
+                    *ends,
+                ]
+            )
+    header = ["scenario", "policy", "goal rate", "length", "scored", "out of play", "lost", "limit"]
+    return lines + rt.table(header, ["l", "l", "r", "r", "r", "r", "r", "r"], rows)
+
+
+def football_transfer_section(data: dict[str, Any]) -> list[str]:
+    rows = []
+    for r in data["runs"]:
+        seeds = ", ".join(f"{x:.2f}" for x in r["football_v0_per_seed"])
+        theirs = ", ".join(f"{x:.2f}" for x in r["grf_per_seed"])
+        rows.append(
+            [
+                f"`{r['preset']}` (`{r['scenario'].removeprefix('academy_')}`)",
+                f"{rt.count(r['env_steps_per_seed'])} x {r['seeds']}",
+                f"{rt.seconds(r['train_s'])} ({rt.seconds(r['compile_s'])})",
+                f"{r['football_v0_goal_rate']:.2f} ({seeds})",
+                f"{r['grf_goal_rate']:.2f} ({theirs})",
+                f"{r['grf_random_goal_rate']:.2f}",
+            ]
+        )
+    header = ["run", "steps x seeds", "train s (compile)", "football-v0", "GRF", "GRF, random policy"]
+    lines = [
+        f"Goal rate of the sampled policy, {data['episodes_per_seed']} episodes per seed in each world "
+        f"(per seed in brackets; {rt.load_text(data)}):",
+        "",
+    ]
+    return lines + rt.table(header, ["l", "r", "r", "r", "r", "r"], rows)
+
+
 NEIGHBOURS_RESULTS = "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100"
 
 SECTIONS: dict[str, tuple[str, str, Callable[[dict[str, Any]], list[str]]]] = {
     "curriculum_lbf": ("docs/curriculum.md", "curriculum_lbf", curriculum_section),
     "mat_vs_mappo": ("docs/learners_mat.md", "mat_vs_mappo", mat_section),
+    "football_grf": ("docs/environments.md", "football_grf", football_grf_section),
+    "football_transfer": ("docs/environments.md", "football_transfer", football_transfer_section),
     "neighbours": (
         "docs/networks.md",
         "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100",

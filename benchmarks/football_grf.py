@@ -1,7 +1,8 @@
 """``football-v0`` beside the real Google Research Football: how close the two play, and how fast.
 
-Closeness: for each scenario (GRF's academy 3 vs 1 with keeper, pass-and-shoot with keeper, run to
-score with keeper and empty goal close by default), ``--episodes`` episodes (200) of three fixed
+Closeness: for each scenario (GRF's academy 3 vs 1 with keeper and pass-and-shoot with keeper, the
+BMRL paper's, and empty goal close by default; GRF plays about 150 steps a second on two cores, so
+600 episodes of a scenario take 5 to 10 minutes), ``--episodes`` episodes (200) of three fixed
 policies controlling the left outfield players, in each world:
 
 * ``random``: uniform over GRF's 19 actions;
@@ -39,7 +40,6 @@ import football_policies  # noqa: E402
 SCENARIOS = (
     "academy_3_vs_1_with_keeper",
     "academy_pass_and_shoot_with_keeper",
-    "academy_run_to_score_with_keeper",
     "academy_empty_goal_close",
 )
 SPEED_SCENARIOS = ("academy_3_vs_1_with_keeper", "11_vs_11_hard_stochastic")

@@ -165,18 +165,68 @@ def verdict(outcomes: Sequence[Outcome]) -> str:
     return AGREES if all(computed) else DISAGREES
 
 
+FEW_SEEDS = 3
+"""Below this many seeds a verdict says it rests on few seeds: it is a measurement, not the paper's
+claim settled."""
+
+
+def steps_per_seed(run: m.RunData) -> float:
+    """The env steps each seed of ``run`` trained (its last evaluation's count)."""
+    steps = [e.env_steps for e in run.evals if math.isfinite(e.env_steps)]
+    return max(steps) if steps else math.nan
+
+
+def _count(x: float) -> str:
+    """``400``, ``120k``, ``1.5M``: an env-step count as the budgets state them."""
+    for scale, unit in ((1e6, "M"), (1e3, "k")):
+        if x >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x:.0f}"
+
+
+def basis(runs: Sequence[m.RunData], budget: str | None) -> str:
+    """What a verdict rests on: the budget, the steps per seed and the seeds of the runs it read
+    (``"quick budget, 120k steps per seed, 2 seeds (few)"``)."""
+    if not runs:
+        return ""
+    steps = sorted({steps_per_seed(r) for r in runs if math.isfinite(steps_per_seed(r))})
+    seeds = sorted({len(r.seeds) for r in runs})
+    parts = [f"{budget} budget"] if budget else []
+    if steps:
+        low, high = _count(steps[0]), _count(steps[-1])
+        parts.append(f"{low if low == high else f'{low}-{high}'} steps per seed")
+    few = " (few: a measurement, not the claim settled)" if seeds[0] < FEW_SEEDS else ""
+    count = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+    parts.append(f"{count} seed{'s' if seeds[-1] != 1 else ''}{few}")
+    return ", ".join(parts)
+
+
 def section(
-    claims: Sequence[Mapping[str, Any]], lookup: Lookup, titles: Mapping[str, str], methods: Sequence[str]
+    claims: Sequence[Mapping[str, Any]],
+    lookup: Lookup,
+    titles: Mapping[str, str],
+    methods: Sequence[str],
+    budget: str | None = None,
 ) -> list[str]:
-    """Markdown lines: per claim its verdict and each check's statement."""
+    """Markdown lines: per claim its verdict, what it rests on (:func:`basis`) and each check's
+    statement."""
     out = []
     for claim in claims:
-        outcomes = [check(c, lookup, titles, methods) for c in claim["checks"]]
+        read: dict[str, m.RunData] = {}
+
+        def recording(task: str, method: str, read: dict[str, m.RunData] = read) -> m.RunData | str:
+            found = lookup(task, method)
+            if not isinstance(found, str):
+                read[str(found.path)] = found
+            return found
+
+        outcomes = [check(c, recording, titles, methods) for c in claim["checks"]]
         result = verdict(outcomes)
         partly = result in (AGREES, DISAGREES) and any(o.held is None for o in outcomes)
         suffix = " (only some of its checks could be computed in this budget)" if partly else ""
         said = {AGREES: "the runs agree", DISAGREES: "the runs disagree"}.get(result, result)
-        out.append(f"- **{claim['claim']}**: {said}{suffix}.")
+        rests = basis(list(read.values()), budget) if result in (AGREES, DISAGREES) else ""
+        out.append(f"- **{claim['claim']}**: {said}{suffix}{f' ({rests})' if rests else ''}.")
         for o in outcomes:
             mark = {True: "holds", False: "fails", None: "not computed"}[o.held]
             out.append(f"  - {mark}: {o.text}.")

@@ -206,4 +206,5 @@ def claim_sections(report: Any) -> list[str]:
     spec = _spec(report, "claims")
     if not spec:
         return []
-    return ["\n".join(c.section(spec, lookup(report), report.tasks, report.methods))]
+    budget = report.record.get("budget")
+    return ["\n".join(c.section(spec, lookup(report), report.tasks, report.methods, budget))]

@@ -186,3 +186,17 @@ def test_figures_an_earlier_report_wrote_under_other_names_are_removed(study):
     text = report.write(study).read_text()
     assert not stale.exists()
     assert (study / "figures" / "curves-a.png").is_file() and "](figures/curves-a.png)" in text
+
+
+def test_a_verdict_states_the_budget_steps_and_seeds_it_rests_on(tmp_path):
+    from marlax.analysis import claims
+
+    two = metrics.load(fake_run(tmp_path / "two", [1.0, 2.0], curve={120_000: [0.5, 1.0]}).path)
+    three = metrics.load(fake_run(tmp_path / "three", [1.0, 2.0, 3.0], curve={2_000_000: [1.0] * 3}).path)
+    assert claims.steps_per_seed(two) == 120_000
+    assert claims.basis([two], "quick") == (
+        "quick budget, 120k steps per seed, 2 seeds (few: a measurement, not the claim settled)"
+    )
+    assert claims.basis([three], "cpu") == "cpu budget, 2M steps per seed, 3 seeds"
+    assert claims.basis([two, three], None).startswith("120k-2M steps per seed, 2-3 seeds (few")
+    assert claims.basis([], "quick") == ""
