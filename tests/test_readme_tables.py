@@ -155,3 +155,34 @@ def test_docs_sections_are_generated_from_committed_results():
         text = (ROOT / page).read_text()
         expected = docs.with_section(text, name, docs.render(name, BENCHMARKS / "results"))
         assert text == expected, f"{page} is out of date: run python benchmarks/doc_tables.py --write"
+
+
+def test_results_page_is_generated_from_the_committed_reports():
+    page = load("results_page")
+    assert (ROOT / "docs" / "results" / "README.md").read_text() == page.render(), (
+        "docs/results/README.md is out of date: run python benchmarks/results_page.py --write"
+    )
+
+
+def test_results_page_lists_each_claim_with_its_basis(tmp_path):
+    page = load("results_page")
+    study = tmp_path / "simreal-methods-quick"
+    study.mkdir()
+    claim = {
+        "claim": "MAAC learns",
+        "verdict": "disagrees",
+        "partly": False,
+        "basis": "quick budget, 300k steps per seed, 3 seeds",
+        "checks": [{"held": False, "text": "MAAC 1.0 ± 0.1 is not below | random 2.0 ± 0.2"}],
+    }
+    (study / "claims.json").write_text(
+        json.dumps({"study": "simreal-methods", "budget": "quick", "claims": [claim]})
+    )
+    text = page.render(tmp_path)
+    row = (
+        "| [simreal-methods-quick](simreal-methods-quick/report.md) | MAAC learns | disagree | "
+        "quick budget, 300k steps per seed, 3 seeds | "
+        "fails: MAAC 1.0 ± 0.1 is not below \\| random 2.0 ± 0.2 |"
+    )
+    assert row in text.splitlines()
+    assert "No report committed yet: `marlax reproduce seps --quick`" in text

@@ -201,15 +201,16 @@ def basis(runs: Sequence[m.RunData], budget: str | None) -> str:
     return ", ".join(parts)
 
 
-def section(
+def evaluate(
     claims: Sequence[Mapping[str, Any]],
     lookup: Lookup,
     titles: Mapping[str, str],
     methods: Sequence[str],
     budget: str | None = None,
-) -> list[str]:
-    """Markdown lines: per claim its verdict, what it rests on (:func:`basis`) and each check's
-    statement."""
+) -> list[dict[str, Any]]:
+    """Each claim checked: ``{"claim", "verdict", "partly", "basis", "checks": [{"held", "text"}]}``
+    (``basis``: :func:`basis` of the runs its checks read, empty without a verdict; ``partly``:
+    some checks could not be computed). What ``claims.json`` beside a report holds."""
     out = []
     for claim in claims:
         read: dict[str, m.RunData] = {}
@@ -222,12 +223,31 @@ def section(
 
         outcomes = [check(c, recording, titles, methods) for c in claim["checks"]]
         result = verdict(outcomes)
-        partly = result in (AGREES, DISAGREES) and any(o.held is None for o in outcomes)
-        suffix = " (only some of its checks could be computed in this budget)" if partly else ""
-        said = {AGREES: "the runs agree", DISAGREES: "the runs disagree"}.get(result, result)
-        rests = basis(list(read.values()), budget) if result in (AGREES, DISAGREES) else ""
-        out.append(f"- **{claim['claim']}**: {said}{suffix}{f' ({rests})' if rests else ''}.")
-        for o in outcomes:
-            mark = {True: "holds", False: "fails", None: "not computed"}[o.held]
-            out.append(f"  - {mark}: {o.text}.")
+        decided = result in (AGREES, DISAGREES)
+        out.append(
+            {
+                "claim": claim["claim"],
+                "verdict": result,
+                "partly": decided and any(o.held is None for o in outcomes),
+                "basis": basis(list(read.values()), budget) if decided else "",
+                "checks": [{"held": o.held, "text": o.text} for o in outcomes],
+            }
+        )
+    return out
+
+
+def section(checked: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Markdown lines of :func:`evaluate`'s claims: per claim its verdict, what it rests on and
+    each check's statement."""
+    out = []
+    for claim in checked:
+        suffix = " (only some of its checks could be computed in this budget)" if claim["partly"] else ""
+        said = {AGREES: "the runs agree", DISAGREES: "the runs disagree"}.get(
+            claim["verdict"], claim["verdict"]
+        )
+        rests = f" ({claim['basis']})" if claim["basis"] else ""
+        out.append(f"- **{claim['claim']}**: {said}{suffix}{rests}.")
+        for o in claim["checks"]:
+            mark = {True: "holds", False: "fails", None: "not computed"}[o["held"]]
+            out.append(f"  - {mark}: {o['text']}.")
     return out

@@ -201,10 +201,15 @@ def embedding_sections(report: Any) -> list[str]:
     ]
 
 
-def claim_sections(report: Any) -> list[str]:
-    """Each claim with its verdict and the statement of every check."""
+def checked_claims(report: Any) -> list[dict[str, Any]]:
+    """The study's claims checked against its runs (:func:`marlax.analysis.claims.evaluate`)."""
     spec = _spec(report, "claims")
     if not spec:
         return []
-    budget = report.record.get("budget")
-    return ["\n".join(c.section(spec, lookup(report), report.tasks, report.methods, budget))]
+    return c.evaluate(spec, lookup(report), report.tasks, report.methods, report.record.get("budget"))
+
+
+def claim_sections(report: Any) -> list[str]:
+    """Each claim with its verdict, what it rests on and the statement of every check."""
+    checked = checked_claims(report)
+    return ["\n".join(c.section(checked))] if checked else []

@@ -23,6 +23,7 @@ runs with links to their directories and states, and the machine, budget and com
 
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 from collections.abc import Mapping, Sequence
@@ -433,8 +434,13 @@ def _blank_separated(blocks: Sequence[str]) -> list[str]:
     return out[:-1] if out else out
 
 
+CLAIMS = "claims.json"
+"""Beside ``report.md``: the study's name, budget and its claims as checked (``claims.evaluate``)."""
+
+
 def write(path: str | pathlib.Path) -> pathlib.Path:
-    """Write ``report.md`` and its figures for the study (or folder of runs) at ``path``."""
+    """Write ``report.md``, its figures and, for a study with claims, ``claims.json`` for the
+    study (or folder of runs) at ``path``."""
     folder = pathlib.Path(path)
     if not folder.is_dir():
         raise MarlaxError(f"{str(folder)!r} is not a directory")
@@ -442,6 +448,14 @@ def write(path: str | pathlib.Path) -> pathlib.Path:
     text = report.markdown()
     target = folder / "report.md"
     atomic_write(target, text)
+    checked = comparisons.checked_claims(report)
+    if checked:  # the claims page of the committed reports (docs/results/) reads these
+        record = {
+            "study": report.record.get("name"),
+            "budget": report.record.get("budget"),
+            "claims": checked,
+        }
+        atomic_write(folder / CLAIMS, json.dumps(record, indent=1) + "\n")
     _remove_unlinked_figures(report.directory.figures, text)
     return target
 
