@@ -33,6 +33,17 @@ report:
   curves: train
   # Figure 3: the team's episode reward (the paper's sum of rewards, one robot's share) per 100 episodes.
   blocks: {updates: 100, metric: team_return, unit: episodes}
+  claims:
+    - claim: "MAAC solves the task with the best performance (Section 2.2, Figure 3)"
+      checks:
+        - {best: MAAC, metric: final_return}
+        - {below: [grid, MAAC], than: [grid, MAAC], metric: random_return, than_metric: final_return}
+    - claim: "Hysteretic Q-learning shows good performance: above the uniform random policy (Figure 3)"
+      checks:
+        - {below: [grid, hysteretic Q], than: [grid, hysteretic Q], metric: random_return, than_metric: final_return}
+    - claim: "Centralised Q-learning learns more slowly than hysteretic Q-learning (Figure 3)"
+      checks:
+        - {below: [grid, centralised Q], than: [grid, hysteretic Q], metric: auc}
 # Measured by running the quick budget (3 seeds x 1000 episodes per method, 10 periodic evaluations) on this
 # project's 2-core Xeon while other jobs kept its load at 8-12: 23, 14 and 17 s per run, first-run imports
 # included. Steps are the budgeted ones (100 per episode; episodes end sooner, see docs/learners_linear.md).
