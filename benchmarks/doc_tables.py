@@ -122,23 +122,9 @@ def neighbours_section(data: dict[str, Any]) -> list[str]:
 
 
 def football_grf_section(data: dict[str, Any]) -> list[str]:
-    speed_rows = []
-    for name, row in data["speed"].items():
-        ours, theirs = row["football_v0"], row["grf"]
-        speed_rows.append(
-            [
-                f"`{name}`",
-                f"{rt.count(ours['env_steps_per_s'])} (batch {ours['batch']})",
-                f"{rt.count(theirs['env_steps_per_s'])} ({rt.plural(theirs['workers'], 'engine')})",
-                rt.times(row["ratio"]),
-            ]
-        )
     lines = [
-        f"Uniform random actions, env steps per second ({rt.load_text(data)}):",
-        "",
-        *rt.table(["scenario", "football-v0", "GRF's own loop", "ratio"], ["l", "r", "r", "r"], speed_rows),
-        "",
-        f"{data['episodes']} episodes per scenario, policy and world; `ours / GRF`. Ends: the share of "
+        f"{data['episodes']} episodes per scenario, policy and world, `football-v0 / GRF` "
+        f"({rt.load_text(data)}; the two loops' speeds are in the README). Ends: the share of "
         "episodes ended by a goal scored, the ball out of play, the defence winning it, the limit:",
         "",
     ]
@@ -194,6 +180,7 @@ NEIGHBOURS_RESULTS = "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100"
 SECTIONS: dict[str, tuple[str, str, Callable[[dict[str, Any]], list[str]]]] = {
     "curriculum_lbf": ("docs/curriculum.md", "curriculum_lbf", curriculum_section),
     "mat_vs_mappo": ("docs/learners_mat.md", "mat_vs_mappo", mat_section),
+    "football_transfer": ("docs/environments.md", "football_transfer", football_transfer_section),
     "neighbours": (
         "docs/networks.md",
         "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100",

@@ -205,6 +205,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     common.add_output_arg(parser)
     args = parser.parse_args()
+    load_start = common.load_average()
 
     start = time.perf_counter()
     speed = {}  # first, before anything else has warmed or loaded the machine
@@ -227,6 +228,8 @@ def main() -> None:
         "closeness": closeness,
         "speed": speed,
         "wall_s": round(time.perf_counter() - start, 1),
+        "load_average_start": load_start,
+        "load_average_end": common.load_average(),
         "machine": common.machine(),
     }
     common.emit(out, common.result_path("football_grf", parser, args))

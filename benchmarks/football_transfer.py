@@ -14,7 +14,8 @@ Each entry gives the goal rates per seed and their means, the run's steps per se
 time (from its ``summary.json``), and the ratio of GRF's goal rate to ``football-v0``'s.
 
     marlax train mappo_football_3v1 --run-dir runs/football_3v1
-    python benchmarks/football_transfer.py --runs runs/football_3v1
+    python benchmarks/football_transfer.py --runs runs/football_3v1 \
+        --json-out benchmarks/results/football_transfer.json
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per seed in each world")
     common.add_output_arg(parser)
     args = parser.parse_args()
+    load_start = common.load_average()
 
     import numpy as np
 
@@ -84,6 +86,8 @@ def main() -> None:
         "benchmark": "football_transfer",
         "episodes_per_seed": args.episodes,
         "runs": entries,
+        "load_average_start": load_start,
+        "load_average_end": common.load_average(),
         "machine": common.machine(),
     }
     common.emit(out, common.result_path("football_transfer", parser, args))
