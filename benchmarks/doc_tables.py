@@ -180,6 +180,7 @@ NEIGHBOURS_RESULTS = "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100"
 SECTIONS: dict[str, tuple[str, str, Callable[[dict[str, Any]], list[str]]]] = {
     "curriculum_lbf": ("docs/curriculum.md", "curriculum_lbf", curriculum_section),
     "mat_vs_mappo": ("docs/learners_mat.md", "mat_vs_mappo", mat_section),
+    "football_grf": ("docs/environments.md", "football_grf", football_grf_section),
     "football_transfer": ("docs/environments.md", "football_transfer", football_transfer_section),
     "neighbours": (
         "docs/networks.md",

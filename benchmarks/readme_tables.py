@@ -39,6 +39,7 @@ SOURCES = (
     "lbf_time_to_solve",
     "reference_eval",
     "networks",
+    "football_grf",
 )
 DEPLOY_SOURCES = ("deploy_policies", "deploy_demo", "deploy_demo--family=ppo")
 """The deployment's results: the presets' simulated check and the demo of each policy family."""
@@ -746,6 +747,29 @@ def deploy_section(policies: dict[str, Any], demos: list[dict[str, Any]]) -> lis
     return lines
 
 
+def football_section(data: dict[str, Any]) -> list[str]:
+    rows = []
+    for name, row in data["speed"].items():
+        ours, theirs = row["football_v0"], row["grf"]
+        rows.append(
+            [
+                f"`{name}`",
+                f"{count(ours['env_steps_per_s'])} (batch {ours['batch']})",
+                f"{count(theirs['env_steps_per_s'])} ({plural(theirs['workers'], 'engine')})",
+                times(row["ratio"]),
+            ]
+        )
+    lines = [
+        "**Football**, `benchmarks/football_grf.py`: `football-v0` with uniform random actions and "
+        "auto-reset, against the real Google Research Football's own loop (gfootball 2.10.2, its "
+        "engines stepped in parallel in worker processes) in the same run; env steps per second "
+        f"({load_text(data)}):",
+        "",
+    ]
+    header = ["scenario", "football-v0, 1 device", "GRF", "football-v0 / GRF"]
+    return lines + table(header, ["l", "r", "r", "r"], rows) + [""]
+
+
 def render(results: dict[str, dict[str, Any]]) -> str:
     """The generated section (without the markers)."""
     timed = {name: data for name, data in results.items() if name in SOURCES}
@@ -758,6 +782,7 @@ def render(results: dict[str, dict[str, Any]]) -> str:
     lines += lbf_section(results["lbf_time_to_solve"])
     lines += reference_section(results["reference_eval"])
     lines += networks_section(results["networks"])
+    lines += football_section(results["football_grf"])
     lines += deploy_section(results["deploy_policies"], [results[n] for n in DEPLOY_SOURCES[1:]])
     return "\n".join(lines).rstrip("\n") + "\n"
 
