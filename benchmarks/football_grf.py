@@ -89,11 +89,9 @@ def grf_actions(policy: str, raw: list[list[dict]], agents: int, rng: Any) -> An
         pos = np.asarray(views[0]["left_team"], np.float32)[active]
         owner = views[0]["ball_owned_team"] == 0
         has = owner & (active == views[0]["ball_owned_player"])
-        sticky = np.asarray([v["sticky_actions"] for v in views])
-        moving = sticky[:, :8].any(axis=1)
-        direction = np.where(moving, sticky[:, :8].argmax(axis=1) + 1, 0)
+        direction, sprint, _ = gfootball.sticky_moves([v["sticky_actions"][:10] for v in views])
         ball = np.asarray(views[0]["ball"], np.float32)
-        out[b] = np.asarray(script(pos, ball, has, direction, sticky[:, 8].astype(bool)))
+        out[b] = np.asarray(script(pos, ball, has, direction, sprint))
     return out
 
 

@@ -230,6 +230,15 @@ class GRFBatch:
         self.close()
 
 
+def sticky_moves(sticky: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(direction, sprint, dribble)`` ``[...]`` of GRF's sticky actions ``[..., 10]`` (its 8
+    directions, sprint, dribble): the direction as ``football-v0``'s action id 1..8, 0 for none."""
+    sticky = np.asarray(sticky)
+    moving = sticky[..., :8].any(axis=-1)
+    direction = np.where(moving, sticky[..., :8].argmax(axis=-1) + 1, 0)
+    return direction, sticky[..., 8].astype(bool), sticky[..., 9].astype(bool)
+
+
 def state_from_raw(agents_raw: Sequence[dict[str, Any]], teams: Any, limit: int) -> Any:
     """A :class:`~marlax.envs.football.types.FootballState` of GRF's raw observations (one
     dictionary per agent, the left team's view) for a world with ``teams`` and episode ``limit``.
@@ -270,15 +279,14 @@ def state_from_raw(agents_raw: Sequence[dict[str, Any]], teams: Any, limit: int)
     sticky = np.zeros((p, 10), np.uint8)  # GRF shows the sticky actions of the active player only
     for view in agents_raw:
         sticky[int(view["active"])] = np.asarray(view["sticky_actions"], np.uint8)[:10]
-    moving = sticky[:, :8].any(axis=1)
-    direction = np.where(moving, sticky[:, :8].argmax(axis=1) + 1, 0)  # action ids 1..8, GRF's order
+    direction, sprint, dribble = sticky_moves(sticky)
     return FootballState(
         step=jnp.asarray(limit + 1 - int(raw["steps_left"]), jnp.int32),  # GRF: limit + 1 left at a reset
         pos=jnp.asarray(pos),
         vel=jnp.asarray(vel),
         direction=jnp.asarray(direction, jnp.int32),
-        sprint=jnp.asarray(sticky[:, 8].astype(bool)),
-        dribble=jnp.asarray(sticky[:, 9].astype(bool)),
+        sprint=jnp.asarray(sprint),
+        dribble=jnp.asarray(dribble),
         stun=jnp.zeros((p,), jnp.int32),
         cooldown=jnp.zeros((p,), jnp.int32),
         ball_pos=jnp.asarray(ball, jnp.float32),

@@ -133,6 +133,11 @@ def _rows(obs: Sequence[Any], width: int) -> np.ndarray:
     return out
 
 
+def _stacked_entities(world: MultiAgentEnv, states: Sequence[Any]) -> Any:
+    """``world``'s entities of each converted state, stacked on a leading episode axis ``[B, ...]``."""
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[world.entities(s) for s in states])
+
+
 class HostBatch:
     """``B`` environments of a Python reference package, stepped one after another on the host.
 
@@ -188,8 +193,7 @@ class HostBatch:
         return self._convert(self.envs[index])[1]
 
     def entities(self) -> Any:
-        states = [self.marlax_state(b) for b in range(len(self.envs))]
-        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[self.world.entities(s) for s in states])
+        return _stacked_entities(self.world, [self.marlax_state(b) for b in range(len(self.envs))])
 
 
 class JaxMARLBatch:
@@ -470,8 +474,7 @@ class GRFReference:
         return state_from_raw(self.grf.raw[index], world.teams, world.limit)  # type: ignore[attr-defined]
 
     def entities(self) -> Any:
-        states = [self.marlax_state(b) for b in range(self.grf.size)]
-        return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[self.world.entities(s) for s in states])
+        return _stacked_entities(self.world, [self.marlax_state(b) for b in range(self.grf.size)])
 
     def close(self) -> None:
         self.grf.close()
