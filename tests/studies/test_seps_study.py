@@ -157,18 +157,22 @@ def _section(text, heading):
     return text.split(f"## {heading}\n", 1)[1].split("\n## ", 1)[0]
 
 
+BASIS = " (quick budget, 400 steps per seed, 3 seeds)."
+"""What each decided verdict of the fake quick study rests on (its runs: 3 seeds of 400 steps)."""
+
+
 def test_claims_follow_from_the_runs_numbers(fake):
     text = (fake / "report.md").read_text()
     lines = _section(text, "Claims").splitlines()
     verdicts = [line for line in lines if line.startswith("- **")]
     assert verdicts == [
         # FuPS+id on 3 colours: 2 ± 0.816 against NoPS 6 ± 0.816 and FuPS+id on 1 colour 5 ± 0.816.
-        "- **FuPS+id deteriorates with three colours**: the runs agree (quick budget, 400 steps per seed, 3 seeds).",
+        "- **FuPS+id deteriorates with three colours**: the runs agree" + BASIS,
         # NoPS 5 ± 0 on c1 is not below FuPS+id 5 ± 0.816.
-        "- **NoPS fails on c1**: the runs disagree (quick budget, 400 steps per seed, 3 seeds).",
+        "- **NoPS fails on c1**: the runs disagree" + BASIS,
         # SePS: best on c1 (5.5 against 5.0), behind NoPS on k (3 + 0 < 4); "missing" not run.
-        "- **SePS is best or tied**: the runs disagree (quick budget, 400 steps per seed, 3 seeds).",
-        "- **SePS needs half of NoPS's time**: the runs agree (quick budget, 400 steps per seed, 3 seeds).",
+        "- **SePS is best or tied**: the runs disagree" + BASIS,
+        "- **SePS needs half of NoPS's time**: the runs agree" + BASIS,
         "- **something on a task of another budget**: not run in this budget.",
         "- **something on a run that has not finished**: not computed yet (its runs have not finished).",
     ]
