@@ -18,8 +18,9 @@ ball's owner and the game mode.
 
 Speed, in the same run: ``football-v0`` with uniform random actions, auto-reset, at batch
 ``--batch`` (4096) in academy 3 vs 1 and in the 11 vs 11 game (the median of ``--repeats``
-timings of ``--steps`` steps), against GRF's own loop: ``--workers`` engines (one per core) stepped
-in parallel by :class:`marlax.interop.gfootball.GRFBatch` with uniform random actions.
+timings of ``--steps`` steps; one XLA device with the flags ``marlax train`` sets), against GRF's
+own loop: ``--workers`` engines (one per core) stepped in parallel by
+:class:`marlax.interop.gfootball.GRFBatch` with uniform random actions.
 
     sh scripts/install_gfootball.sh && python benchmarks/football_grf.py
 """
@@ -203,6 +204,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     common.add_output_arg(parser)
     args = parser.parse_args()
+    common.force_host_devices(1, marlax_flags=True)  # one device, with the marlax command's XLA flags
     load_start = common.load_average()
 
     start = time.perf_counter()

@@ -40,6 +40,7 @@ SOURCES = (
     "reference_eval",
     "networks",
     "football_grf",
+    "xla_kernels",
 )
 DEPLOY_SOURCES = ("deploy_policies", "deploy_demo", "deploy_demo--family=ppo")
 """The deployment's results: the presets' simulated check and the demo of each policy family."""
@@ -770,6 +771,39 @@ def football_section(data: dict[str, Any]) -> list[str]:
     return lines + table(header, ["l", "r", "r", "r"], rows) + [""]
 
 
+KERNEL_WORKLOADS = {
+    "football_3v1": ("`football-v0` academy 3 vs 1, env steps/s", True),
+    "football_11v11": ("`football-v0` 11 vs 11, env steps/s", True),
+    "spread": ("simple_spread, env steps/s", True),
+    "mlp": ("MLP forward+backward, us per agent-step", False),
+    "mast": ("MAST forward+backward, us per agent-step", False),
+}
+
+
+def kernels_section(data: dict[str, Any]) -> list[str]:
+    """XLA:CPU's YNNPACK fusions: XLA's default, none, and marlax's setting (``xla_kernels.json``)."""
+    results, settings = data["results"], list(data["results"])
+    rows = []
+    for name, (label, rate) in KERNEL_WORKLOADS.items():
+        if name not in results[settings[0]]:
+            continue
+        metric = "env_steps_per_s" if rate else "us_per_agent_step"
+        cells = [
+            count(results[s][name][metric]) if rate else f"{results[s][name][metric]:.2f}" for s in settings
+        ]
+        rows.append([label, *cells, times(data["speedup"]["marlax"][name])])
+    lines = [
+        "**XLA:CPU kernels**, `benchmarks/xla_kernels.py`: the same programs under XLA's default, with no "
+        "YNNPACK library fusions, and with marlax's setting (YNNPACK for single dots only; "
+        "`marlax.hostflags`), each in a fresh process on one device, "
+        f"batch {data['batch']}, medians of {plural(data['rounds'], 'round')} ({load_text(data)}):",
+        "",
+    ]
+    names = {"xla_default": "XLA's default", "no_ynnpack": "no YNNPACK", "marlax": "marlax"}
+    header = ["workload", *[names.get(s, s) for s in settings], "marlax / default"]
+    return lines + table(header, ["l", *["r"] * len(settings), "r"], rows) + [""]
+
+
 def render(results: dict[str, dict[str, Any]]) -> str:
     """The generated section (without the markers)."""
     timed = {name: data for name, data in results.items() if name in SOURCES}
@@ -783,6 +817,7 @@ def render(results: dict[str, dict[str, Any]]) -> str:
     lines += reference_section(results["reference_eval"])
     lines += networks_section(results["networks"])
     lines += football_section(results["football_grf"])
+    lines += kernels_section(results["xla_kernels"])
     lines += deploy_section(results["deploy_policies"], [results[n] for n in DEPLOY_SOURCES[1:]])
     return "\n".join(lines).rstrip("\n") + "\n"
 

@@ -10,7 +10,13 @@ win over both settings:
   instead of XLA's default: on the IPPO chunk program it compiled about 1.1 s
   (15-20%) faster on a 2-core Xeon with the same run time within noise (CPU time
   per update 92 vs 93 ms and 90 vs 87 ms in alternating runs); level 0 compiled
-  faster still but ran 3x slower.
+  faster still but ran 3x slower;
+* YNNPACK for single dots only (``--xla_cpu_experimental_ynn_fusion_type=individual_dot``):
+  by default XLA:CPU also hands reductions and elementwise chains to YNNPACK, whose
+  kernels are slow on the small trailing axes of batched worlds (a sum over ``x, y``
+  of ``[4096, 6, 6, 2]`` pair offsets took 10 ms of a 35 ms step of ``football-v0``),
+  so XLA's own fused loops run those (``benchmarks/xla_kernels.py`` times XLA's
+  default, no YNNPACK at all and this setting side by side).
 
 ``use_compile_cache()`` (also run by the ``marlax`` command) turns on JAX's
 persistent compilation cache, so that a run whose programs were compiled before
@@ -24,6 +30,8 @@ import os
 
 DEVICES_FLAG = "xla_force_host_platform_device_count"
 OPT_LEVEL_FLAG = "xla_backend_optimization_level"
+LIBRARY_FUSION_FLAG = "xla_cpu_experimental_ynn_fusion_type"
+LIBRARY_FUSIONS = "individual_dot"  # the fusion kinds XLA:CPU hands to YNNPACK (module docstring)
 CACHE_ENV = "MARLAX_COMPILE_CACHE"
 # Programs that compile faster than this are not worth a disk entry (seconds).
 CACHE_MIN_COMPILE_S = 0.5
@@ -35,16 +43,26 @@ def usable_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def configure(devices: int | None = None, opt_level: int | None = 1) -> str:
+def configure(
+    devices: int | None = None, opt_level: int | None = 1, library_fusions: str | None = LIBRARY_FUSIONS
+) -> str:
     """Add marlax's CPU flags to ``XLA_FLAGS`` (``devices`` default: one per core; None level:
-    leave XLA's default); returns the resulting flags."""
+    leave XLA's default; ``library_fusions``: the YNNPACK fusion kinds, comma-separated, ``""``
+    none, None XLA's default); returns the resulting flags."""
     flags = os.environ.get("XLA_FLAGS", "").split()
     if not any(DEVICES_FLAG in f for f in flags):
         flags.append(f"--{DEVICES_FLAG}={devices or usable_cores()}")
     if opt_level is not None and not any(OPT_LEVEL_FLAG in f for f in flags):
         flags.append(f"--{OPT_LEVEL_FLAG}={opt_level}")
+    if library_fusions is not None and not any(LIBRARY_FUSION_FLAG in f for f in flags):
+        flags.append(kernel_flag(library_fusions))
     os.environ["XLA_FLAGS"] = " ".join(flags)
     return os.environ["XLA_FLAGS"]
+
+
+def kernel_flag(library_fusions: str = LIBRARY_FUSIONS) -> str:
+    """The ``XLA_FLAGS`` entry for which fusions XLA:CPU hands to YNNPACK (``""``: none)."""
+    return f"--{LIBRARY_FUSION_FLAG}={library_fusions}"
 
 
 def compile_cache_dir() -> str | None:

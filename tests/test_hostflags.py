@@ -12,21 +12,22 @@ def test_configure_adds_devices_and_opt_level(monkeypatch):
         "--xla_cpu_enable_fast_math=false",
         "--xla_force_host_platform_device_count=3",
         "--xla_backend_optimization_level=1",
+        "--xla_cpu_experimental_ynn_fusion_type=individual_dot",
     ]
 
 
 def test_user_flags_win(monkeypatch):
-    user = "--xla_force_host_platform_device_count=1 --xla_backend_optimization_level=3"
+    user = (
+        "--xla_force_host_platform_device_count=1 --xla_backend_optimization_level=3"
+        " --xla_cpu_experimental_ynn_fusion_type=dot"
+    )
     monkeypatch.setenv("XLA_FLAGS", user)
-    assert hostflags.configure(devices=4).split() == [
-        "--xla_force_host_platform_device_count=1",
-        "--xla_backend_optimization_level=3",
-    ]
+    assert hostflags.configure(devices=4).split() == user.split()
 
 
-def test_default_devices_is_one_per_core_and_level_can_be_left(monkeypatch):
+def test_default_devices_is_one_per_core_and_level_and_kernels_can_be_left(monkeypatch):
     monkeypatch.delenv("XLA_FLAGS", raising=False)
-    flags = hostflags.configure(opt_level=None).split()
+    flags = hostflags.configure(opt_level=None, library_fusions=None).split()
     assert flags == [f"--xla_force_host_platform_device_count={hostflags.usable_cores()}"]
 
 
@@ -60,3 +61,32 @@ def test_use_compile_cache_keeps_a_configured_folder_and_sets_one_otherwise(monk
     finally:
         jax.config.update("jax_compilation_cache_dir", configured)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+KERNELS = """
+import sys
+from marlax import hostflags
+if sys.argv[1] == "marlax":
+    hostflags.configure(1)
+import jax, jax.numpy as jnp
+hlo = jax.jit(lambda x: jnp.sum(x * x, -1)).lower(jnp.ones((4096, 6, 6, 2))).compile().as_text()
+print("__ynn_fusion" in hlo)
+"""
+
+
+def test_the_marlax_flags_keep_small_reductions_out_of_ynnpack():
+    """XLA:CPU's default hands a sum over a 2-wide trailing axis to YNNPACK; marlax's flags do not
+    (hostflags: those kernels cost football-v0 a third of its step)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    seen = {}
+    for setting in ("xla_default", "marlax"):
+        done = subprocess.run(
+            [sys.executable, "-c", KERNELS, setting], env=env, capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 0, done.stderr
+        seen[setting] = done.stdout.split()[-1]
+    assert seen == {"xla_default": "True", "marlax": "False"}

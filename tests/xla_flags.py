@@ -1,8 +1,9 @@
-"""The XLA flags the test process and the processes it starts compile with."""
+"""The XLA flags the test process and the processes it starts compile with: the marlax command's
+LLVM level and kernel choice (``marlax.hostflags.configure``)."""
 
-from marlax.hostflags import DEVICES_FLAG, OPT_LEVEL_FLAG
+from marlax.hostflags import DEVICES_FLAG, OPT_LEVEL_FLAG, kernel_flag
 
-OPT_LEVEL = f"--{OPT_LEVEL_FLAG}=1"  # the marlax command's level (marlax.hostflags.configure)
+OPT_LEVEL = f"--{OPT_LEVEL_FLAG}=1 {kernel_flag()}"  # the marlax command's level and kernels
 
 
 def with_devices(count: int) -> str:

@@ -3,9 +3,15 @@ without the curriculum's hooks refuse in one line."""
 
 import math
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import pytest
 
 import marlax
+import marlax.policy
+from marlax.cli import main
+from marlax.curriculum import demos
 from marlax.curriculum.learner import CurriculumLearner, build_learner
 from marlax.errors import MarlaxError
 from marlax.experiment import runner
@@ -42,6 +48,23 @@ def test_ppo_under_the_curriculum_logs_its_metrics_and_resumes_exactly(tmp_path,
     assert resumed["finished"]
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()
     assert resumed["eval_return_mean"] == summary["eval_return_mean"]
+    # The trained run records demonstrations (``--by RUN``): greedily, each recorded action is the
+    # loaded policy's most likely action at the recorded state.
+    out = tmp_path / "by_run.npz"
+    args = ["demos", "record", TINY_ID, "--by", str(full.path), "--episodes", "3", "--greedy"]
+    assert main([*args, "--out", str(out)]) == 0
+    env = marlax.make(TINY_ID, **TINY_OPTIONS)
+    recorded = demos.load(out, TINY_ID, TINY_OPTIONS, env)
+    assert recorded.by == f"run:{full.path}" and recorded.num_episodes == 3
+    loaded = marlax.policy.load(full.path)
+    params = loaded.seed(0)
+    first = jax.tree_util.tree_map(lambda leaf: leaf[:, 0], recorded.states)  # every episode's first state
+    obs = jax.vmap(env.observe)(first)
+    apply = lambda o, s: loaded.policy.apply(params, o, state=env.global_state(s)).logits  # noqa: E731
+    logits = jax.vmap(apply)(obs, first)
+    mask = jax.vmap(env.action_mask)(first)
+    greedy = np.asarray(jnp.argmax(jnp.where(mask, logits, -jnp.inf), axis=-1))
+    np.testing.assert_array_equal(recorded.actions[:, 0], greedy)
 
 
 def test_the_learner_evaluates_in_the_world_and_keeps_its_state_in_the_environment_state(demos_file):

@@ -109,6 +109,18 @@ for seeds in (1, 3):  # data-parallel: one seed (not vmapped), then 3 (vmapped)
     runner.train(config, RunDir(out + "/full"), preset, **quiet)
     runner.train(config, RunDir(out + "/part"), preset, stop_after_chunks=1, **quiet)
     runner.train(config, RunDir(out + "/part"), preset, **quiet)
+# The backward curriculum, one seed data-parallel: its level counts both shards' episodes.
+from marlax.experiment.demos import record
+demos = f"{sys.argv[1]}/lbf.npz"
+record("lbf-v0", "script", 8, demos, ["size=5", "num_food=1", "max_steps=10"])
+world = ["env.id=lbf-v0", "env.options={size: 5, num_food: 1, max_steps: 10}"]
+rule = [f"curriculum.demos={demos}", "curriculum.min_episodes=4", "curriculum.threshold=0.3"]
+config, preset = runner.resolve(None, TINY + world + rule, seeds=1)
+assert runner.compile_learner(config).learner.data_shards == 2
+out = f"{sys.argv[1]}/curriculum"
+runner.train(config, RunDir(out + "/full"), preset, **quiet)
+runner.train(config, RunDir(out + "/part"), preset, stop_after_chunks=1, **quiet)
+runner.train(config, RunDir(out + "/part"), preset, **quiet)
 """
 
 
@@ -164,6 +176,18 @@ def test_uneven_seeds_train_data_parallel_over_host_devices_and_resume_exactly(t
         losses = {int(r["seed"]): r["policy_loss"] for r in rows if int(r["update"]) == 6}
         assert len(set(losses.values())) == seeds  # every seed its own run
         assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
+
+
+def test_the_curriculum_trains_data_parallel_and_resumes_exactly(two_devices):
+    """One seed under the backward curriculum, its environments split over 2 devices (the level
+    rule sums both shards' episode counts): its metrics, and those after a resume, are the same."""
+    out = two_devices / "curriculum"
+    full = (out / "full" / METRICS).read_text()
+    assert full == (out / "part" / METRICS).read_text()
+    rows = RunDir(out / "full").read_rows(METRICS)
+    assert {"curriculum_level", "forward_share", "dist2goal"} <= set(rows[0])
+    assert all(0.0 <= float(r["forward_share"]) <= 1.0 for r in rows)
+    assert int(rows[-1]["env_steps"]) == 384  # both shards' environments are counted
 
 
 RECURRENT_INIT = """
