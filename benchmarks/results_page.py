@@ -6,12 +6,18 @@ Every folder ``docs/results/STUDY-BUDGET/`` is a study directory as ``marlax rep
 ``claims.json`` (written by ``marlax report``) holds the claims as checked. This script turns them
 into one table per paper: each claim, its verdict, what the verdict rests on (budget, steps per
 seed, seeds) and the checks' numbers, linking the report. Studies with no committed report are
-listed with the command that makes one. Only the standard library, so the suite checks the page
-without the bench extra (``tests/test_readme_tables.py``).
+listed with the command that makes one. Under each paper, a table of the study's budgets gives
+what each takes, as ``marlax reproduce --list`` estimates it, with the per-run costs measured on
+the study's reference machine that make the estimates; they are read from
+``docs/results/estimates.json``, which ``--estimates`` writes from the bundled study files
+(planning every budget takes about half a minute, so the suite reads the file). Rendering uses
+only the standard library, so the suite checks the page without the bench extra
+(``tests/test_readme_tables.py``).
 
-    python benchmarks/results_page.py           # print the page
-    python benchmarks/results_page.py --check   # exit 1 if the page is not what the reports give
-    python benchmarks/results_page.py --write   # write it
+    python benchmarks/results_page.py               # print the page
+    python benchmarks/results_page.py --check       # exit 1 if the page is not what the files give
+    python benchmarks/results_page.py --write       # write it
+    python benchmarks/results_page.py --estimates   # write estimates.json from the studies, then the page
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 PAGE = RESULTS / "README.md"
+ESTIMATES = RESULTS / "estimates.json"
 
 PAPERS = {
     "seps": "Selective parameter sharing (SePS): NoPS, FuPS, FuPS+id and SePS with A2C",
@@ -48,15 +55,94 @@ def reports(folder: pathlib.Path = RESULTS) -> dict[str, list[tuple[str, dict[st
     return found
 
 
+def report_folders(folder: pathlib.Path = RESULTS) -> dict[str, list[str]]:
+    """Study name -> the folder names of its committed reports (claims or not), from ``study.json``."""
+    found: dict[str, list[str]] = {}
+    for path in sorted(folder.glob("*/report.md")):
+        study = json.loads((path.parent / "study.json").read_text())["name"]
+        found.setdefault(study, []).append(path.parent.name)
+    return found
+
+
+def estimates() -> dict[str, Any]:
+    """Per bundled study: its reference machine's costs and each budget's size and estimate, as
+    ``marlax reproduce --list`` computes them (imports marlax and plans every budget)."""
+    from marlax.studies import spec as specs
+    from marlax.studies.estimate import run_seconds
+    from marlax.studies.plan import plan, total_steps
+    from marlax.studies.progress import duration
+
+    out: dict[str, Any] = {}
+    for name in specs.available():
+        study = specs.load(name)
+        ref = study.reference
+        budgets = {}
+        for budget in study.budgets or (name,):
+            planned = plan(study, budget)
+            times = [run_seconds(p, ref, planned) for p in planned]
+            spec = study.budgets.get(budget)
+            budgets[budget] = {
+                "runs": len(planned),
+                "seeds": sorted({p.job.seeds for p in planned}),
+                "env_steps": total_steps(planned),
+                "estimated": duration(sum(times)) if times and all(times) else None,
+                "description": spec.description
+                if spec is not None and budget not in ("quick", "full")
+                else "",
+            }
+        out[name] = {
+            "reference": {
+                "machine": ref.machine,
+                "compile_seconds": ref.compile_seconds,
+                "steps_per_second": dict(ref.steps_per_second),
+            },
+            "quick_minutes": study.quick_minutes,
+            "budgets": budgets,
+        }
+    return out
+
+
+def budget_lines(study: str, record: dict[str, Any] | None, folders: list[str]) -> list[str]:
+    """The study's budgets table and the per-run costs behind its estimates."""
+    if record is None:
+        return []
+    rows = ["| budget | runs x seeds | env steps | estimated | report here |", "|---|---:|---:|---:|---|"]
+    for budget, b in record["budgets"].items():
+        seeds = "/".join(map(str, b["seeds"]))
+        when = b["estimated"] or "no estimate (costs not measured)"
+        folder = f"{study}-{budget}"
+        here = f"[{folder}]({folder}/report.md)" if folder in folders else "not committed"
+        what = f" ({_cell(b['description'])})" if b["description"] else ""
+        rows.append(f"| {budget}{what} | {b['runs']} x {seeds} | {b['env_steps']:,} | {when} | {here} |")
+    ref = record["reference"]
+    rates = ", ".join(f"{label} {rate:,.0f}" for label, rate in ref["steps_per_second"].items())
+    lines = [
+        "",
+        "Budgets, as `marlax reproduce --list` estimates them on the study's reference machine, "
+        f"{ref['machine']}:",
+        "",
+        *rows,
+        "",
+        f"The estimates are steps over these measured rates (env steps per second, all seeds of a run "
+        f"together, evaluation included) plus {ref['compile_seconds']:g} s of compilation per run"
+        + (f": {rates}." if rates else ": none measured."),
+    ]
+    return lines
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
 def render(folder: pathlib.Path = RESULTS) -> str:
-    """The page from the reports in ``folder``."""
+    """The page from the reports and ``estimates.json`` in ``folder``."""
     committed = reports(folder)
+    folders = report_folders(folder)
+    path = folder / ESTIMATES.name
+    costs = json.loads(path.read_text()) if path.is_file() else {}
     lines = [
-        "<!-- generated by benchmarks/results_page.py from docs/results/*/claims.json: do not edit -->",
+        "<!-- generated by benchmarks/results_page.py from docs/results/ (claims.json, estimates.json): "
+        "do not edit -->",
         "# What marlax reproduces",
         "",
         "Each table lists a paper's claims as the bundled studies check them, against the runs of a",
@@ -69,10 +155,12 @@ def render(folder: pathlib.Path = RESULTS) -> str:
         lines += ["", f"## {paper}", ""]
         entries = committed.get(study, [])
         if not entries:
-            lines.append(
-                f"No report committed yet: `marlax reproduce {study} --quick` makes one "
-                "(`marlax reproduce --list` gives each budget's estimate)."
-            )
+            if folders.get(study):
+                links = ", ".join(f"[{name}]({name}/report.md)" for name in folders[study])
+                lines.append(f"Reports committed: {links}; this study checks no claims.")
+            else:
+                lines.append(f"No report committed yet: `marlax reproduce {study} --quick` makes one.")
+            lines += budget_lines(study, costs.get(study), folders.get(study, []))
             continue
         lines += ["| report | claim | verdict | rests on | checks |", "|---|---|---|---|---|"]
         for name, record in entries:
@@ -88,6 +176,7 @@ def render(folder: pathlib.Path = RESULTS) -> str:
                     f"| [{name}]({name}/report.md) | {_cell(claim['claim'])} | {verdict} | "
                     f"{_cell(claim['basis']) or '-'} | {_cell(checks)} |"
                 )
+        lines += budget_lines(study, costs.get(study), folders.get(study, []))
     return "\n".join(lines) + "\n"
 
 
@@ -96,7 +185,16 @@ def main(argv: list[str] | None = None) -> int:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--check", action="store_true", help="exit 1 if the page differs from the reports")
     group.add_argument("--write", action="store_true", help="write docs/results/README.md")
+    group.add_argument(
+        "--estimates",
+        action="store_true",
+        help="write estimates.json from the bundled studies, then the page",
+    )
     args = parser.parse_args(argv)
+    if args.estimates:
+        ESTIMATES.write_text(json.dumps(estimates(), indent=2) + "\n")
+        print(f"wrote {ESTIMATES}")
+        args.write = True
     text = render()
     if args.write:
         PAGE.parent.mkdir(parents=True, exist_ok=True)
