@@ -4,13 +4,14 @@ reference packages the test extra installs cannot be skipped (see ``tests/refere
 import os
 import pathlib
 
-# The tests compile at the LLVM level the marlax command uses (hostflags.configure: level 1, which
-# compiles 15-20% faster than XLA's default at the same run time), set before JAX starts its backend;
-# subprocesses of the tests are given the same level (tests/xla_flags.py).
-from tests.xla_flags import OPT_LEVEL
+# The tests compile with the LLVM level and kernel choice the marlax command uses (hostflags.configure:
+# level 1, which compiles 15-20% faster than XLA's default at the same run time; YNNPACK for single
+# dots only), set before JAX starts its backend; subprocesses of the tests get the same flags
+# (tests/xla_flags.py).
+from tests.xla_flags import COMPILE_FLAGS
 
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {OPT_LEVEL}".strip()
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {COMPILE_FLAGS}".strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
