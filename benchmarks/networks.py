@@ -1,19 +1,26 @@
 """Forward and backward cost per agent-step of every registered network kind, at several team sizes.
 
-Every kind in ``marlax.registry.NETWORKS`` (the built-ins and whatever other modules register)
-is built by ``marlax.policy.make(env, network=KIND, sharing="full")`` with its default options
-for ``simple_spread-v3`` with ``N`` agents (and ``N`` landmarks: ``2 N`` entities) at each ``N``
-of ``--agents``. One timed call is ``jit(value_and_grad)`` of a loss over the actor's action
-parameters and the critic's values of a batch of ``B`` steps (``B = max(1, --agent-steps // N)``,
-so every size times about the same number of agent-steps), with the world's observations and
-entities from ``B`` random resets. The figure is the median seconds of ``--calls`` calls,
-divided by ``B * N``: microseconds per agent-step. Contenders alternate within each ``N``
-(round robin, ``--repeats`` rounds); the first call, compilation included, is untimed and
-reported as ``first_call_s``. A kind that refuses the world (a grid-only kind, say) is listed
-under ``skipped`` with its one-line reason. ``--variants`` adds contenders with options, each
-named ``KIND[key=value]`` (the default: the graph kinds with their neighbours capped at 8).
+Every kind in ``marlax.registry.NETWORKS`` (the built-ins and whatever other modules register) is
+built by ``marlax.policy.make(env, network=KIND, sharing="full")`` with its default options for
+``simple_spread-v3`` with ``N`` agents (and ``N`` landmarks: ``2 N`` entities) at each ``N`` of
+``--agents``; ``--world`` names another world, ``--world-options`` its fixed options and
+``--agents-option`` the option that sets ``N`` (football: ``controlled`` players of a scenario whose
+entities stay its 22 players and the ball). One timed call is ``jit(value_and_grad)`` of a loss over
+the actor's action parameters and the critic's values of a batch of ``B`` steps (``B = max(1,
+--agent-steps // N)``, so every size times about the same number of agent-steps), with the world's
+observations and entities from ``B`` random resets. The figure is the median seconds of ``--calls``
+calls, divided by ``B * N``: microseconds per agent-step. Contenders alternate within each ``N``
+(round robin, ``--repeats`` rounds); the first call, compilation included, is untimed and reported
+as ``first_call_s``. ``flops_per_agent_step`` is XLA's own count of the compiled call's
+floating-point operations (``cost_analysis``) per agent-step, and ``versus_mlp`` sets each kind's
+time and count beside the MLP's at the same ``N``: a time ratio near the count ratio is arithmetic,
+far above it overhead. A kind that refuses the world (a grid-only kind, say) is listed under
+``skipped`` with its one-line reason. ``--variants`` adds contenders with options, each named
+``KIND[key=value]`` (the default: the graph kinds with their neighbours capped at 8).
 
     python benchmarks/networks.py
+    python benchmarks/networks.py --world football-v0 --world-options scenario=11_vs_11_hard_stochastic \
+        --agents-option controlled --agents 3,10 --kinds mlp,mast --variants ""
 """
 
 from __future__ import annotations
@@ -42,18 +49,36 @@ def parse_variants(text: str) -> dict[str, tuple[str, dict[str, int | float]]]:
     return variants
 
 
+def parse_options(text: str) -> dict[str, int | float | str]:
+    """``"a=1;b=x"`` -> ``{"a": 1, "b": "x"}`` (numbers where they parse)."""
+    options: dict[str, int | float | str] = {}
+    for assignment in filter(None, text.split(";")):
+        key, _, value = assignment.partition("=")
+        try:
+            options[key] = float(value) if "." in value else int(value)
+        except ValueError:
+            options[key] = value
+    return options
+
+
 def runner(
-    kind: str, num_agents: int, batch: int, calls: int, options: dict | None = None
-) -> tuple[Callable[[], None], int]:
+    kind: str,
+    num_agents: int,
+    batch: int,
+    calls: int,
+    options: dict | None = None,
+    world: tuple[str, dict, str] = ("simple_spread-v3", {}, "num_agents"),
+) -> tuple[Callable[[], None], int, float]:
     """A callable running ``calls`` forward+backward passes of ``kind`` (with network ``options``)
-    on ``batch`` steps, and the kind's parameter count."""
+    on ``batch`` steps, the kind's parameter count, and XLA's count of one pass's flops."""
     import jax
     import jax.numpy as jnp
 
     import marlax
     import marlax.policy
 
-    env = marlax.make("simple_spread-v3", num_agents=num_agents)
+    world_id, world_options, agents_option = world
+    env = marlax.make(world_id, **world_options, **{agents_option: num_agents})
     policy = marlax.policy.make(env, network=kind, sharing="full", **(options or {}))
     params = policy.init(jax.random.PRNGKey(0))
     obs, state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), batch))  # [B, N, D]
@@ -71,7 +96,9 @@ def runner(
             jax.block_until_ready(grad(params))
 
     size = sum(math.prod(x.shape) for x in jax.tree_util.tree_leaves(params))
-    return run, size
+    cost = grad.lower(params).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    return run, size, float(cost.get("flops", math.nan))
 
 
 def main() -> None:
@@ -85,6 +112,9 @@ def main() -> None:
         help="extra contenders KIND:key=value;key=value, comma-separated (empty: none)",
     )
     parser.add_argument("--agents", default="3,10,30,100", help="team sizes N")
+    parser.add_argument("--world", default="simple_spread-v3", help="the world whose observations are fed")
+    parser.add_argument("--world-options", default="", help="the world's fixed options, key=value;key=value")
+    parser.add_argument("--agents-option", default="num_agents", help="the world option that sets N")
     parser.add_argument("--agent-steps", type=int, default=600, help="agent-steps per call (B = this // N)")
     parser.add_argument("--calls", type=int, default=3, help="forward+backward calls per timed repeat")
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per contender (median kept)")
@@ -109,13 +139,15 @@ def main() -> None:
         batch = max(1, args.agent_steps // n)
         runs: dict[str, Callable[[], None]] = {}
         sizes: dict[str, int] = {}
+        flops: dict[str, float] = {}
         first: dict[str, float] = {}
         for kind in kinds:
             if kind in skipped:
                 continue
             try:
                 base, options = contenders[kind]
-                runs[kind], sizes[kind] = runner(base, n, batch, args.calls, options)
+                world = (args.world, parse_options(args.world_options), args.agents_option)
+                runs[kind], sizes[kind], flops[kind] = runner(base, n, batch, args.calls, options, world)
             except MarlaxError as err:
                 skipped[kind] = str(err)
                 continue
@@ -130,6 +162,7 @@ def main() -> None:
                 "times_s": [round(t, 5) for t in ts],
                 "batch_steps": batch,
                 "parameters": sizes[kind],
+                "flops_per_agent_step": round(flops[kind] / (batch * n), 1),
                 "first_call_s": first[kind],
                 "load_average": load,
             }
@@ -144,11 +177,27 @@ def main() -> None:
         for kind, v in results.items()
         if str(agents[0]) in v and str(agents[-1]) in v
     }
+    versus_mlp = {
+        kind: {
+            n: {
+                "time": common.ratio(row["us_per_agent_step"], results["mlp"][n]["us_per_agent_step"]),
+                "flops": common.ratio(row["flops_per_agent_step"], results["mlp"][n]["flops_per_agent_step"]),
+            }
+            for n, row in v.items()
+            if n in results.get("mlp", {})
+        }
+        for kind, v in results.items()
+        if kind != "mlp" and "mlp" in results
+    }
     result = {
         "benchmark": "networks",
         "unit": "microseconds of one forward and backward pass (actor and critic) per agent-step",
         "settings": {
-            "world": "simple_spread-v3 with N agents and N landmarks",
+            "world": (
+                "simple_spread-v3 with N agents and N landmarks"
+                if args.world == "simple_spread-v3" and not args.world_options
+                else f"{args.world} {parse_options(args.world_options)} with {args.agents_option}=N"
+            ),
             "kinds": kinds,
             "agents": agents,
             "agent_steps": args.agent_steps,
@@ -164,11 +213,14 @@ def main() -> None:
         "cpu_stolen_share": common.stolen_share(ticks_start),
         "results": results,
         "growth_largest_over_smallest_n": growth,
+        "versus_mlp": versus_mlp,
         "skipped": skipped,
         "notes": {
             "growth": f"per-agent-step cost at N={agents[-1]} over N={agents[0]}: 1 is linear in N overall, "
             "N-fold is quadratic (every agent or entity pair)",
             "first_call_s": "the untimed first repeat, compilation included",
+            "flops_per_agent_step": "XLA's cost_analysis flops of one forward+backward call, per agent-step",
+            "versus_mlp": "time and flops per agent-step over the MLP's at the same N",
             "loss": "sum(tanh(action parameters)) + sum(values), its gradient in every parameter",
         },
     }

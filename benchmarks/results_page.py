@@ -18,6 +18,14 @@ only the standard library, so the suite checks the page without the bench extra
     python benchmarks/results_page.py --check       # exit 1 if the page is not what the files give
     python benchmarks/results_page.py --write       # write it
     python benchmarks/results_page.py --estimates   # write estimates.json from the studies, then the page
+    python benchmarks/results_page.py --add DIR     # commit a finished study's report, then the page
+
+``--add`` copies a study directory to ``docs/results/NAME-BUDGET/`` without its checkpoints and
+per-run plots, gzips every CSV over 1 MB (``metrics.csv.gz``, which the report reads in its
+place), writes the report again from the copy and refuses the copy unless it comes out as the
+study's own ``report.md``. Episodes the report animates come from the markdown the study's report
+stored beside their figures (:mod:`marlax.analysis.episodes`), so run ``marlax report DIR`` on
+the study, checkpoints and all, once before adding it.
 """
 
 from __future__ import annotations
@@ -180,6 +188,33 @@ def render(folder: pathlib.Path = RESULTS) -> str:
     return "\n".join(lines) + "\n"
 
 
+PACK_BYTES = 2**20  # CSVs above this are kept gzipped
+
+
+def add(source: pathlib.Path) -> pathlib.Path:
+    """Copy the finished study at ``source`` into ``docs/results/NAME-BUDGET/`` (module docstring)."""
+    import gzip
+    import shutil
+
+    from marlax.analysis import report
+
+    record = json.loads((source / "study.json").read_text())
+    dest = RESULTS / f"{record['name']}-{record['budget']}"
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(source, dest, ignore=shutil.ignore_patterns("checkpoints", "plots"))
+    for path in sorted(dest.rglob("*.csv")):
+        if path.stat().st_size > PACK_BYTES:
+            packed = path.with_name(path.name + ".gz")
+            packed.write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
+            path.unlink()
+    report.write(dest)
+    if (dest / "report.md").read_text() != (source / "report.md").read_text():
+        shutil.rmtree(dest)
+        raise SystemExit(f"the copy's report differs from {source}/report.md; run: marlax report {source}")
+    return dest
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     group = parser.add_mutually_exclusive_group()
@@ -190,7 +225,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="write estimates.json from the bundled studies, then the page",
     )
+    group.add_argument("--add", nargs="+", type=pathlib.Path, metavar="DIR", help="commit study reports")
     args = parser.parse_args(argv)
+    for source in args.add or []:
+        print(f"added {add(source)}")
+        args.write = True
     if args.estimates:
         ESTIMATES.write_text(json.dumps(estimates(), indent=2) + "\n")
         print(f"wrote {ESTIMATES}")

@@ -40,6 +40,7 @@ def test_envs_options_show_what_each_option_means(capsys, monkeypatch):
         (["train", "--set", "algo.lrr=3"], "did you mean: lr"),
         (["train", "--set", "algo.lr=abc"], "expected a number"),
         (["train", "--set", "train.seeds=0"], "train.seeds must be >= 1"),
+        (["train", "--set", "train.xla_options={fast: true}"], "'fast': True is not an XLA option"),
         (["train", "--seeds", "-1"], "train.seeds must be >= 1"),
         (["eval", "/nonexistent/run"], "does not exist"),
         (["envs", "--options", "nope-v0"], "unknown environment"),
@@ -62,6 +63,15 @@ def test_bad_input_is_one_line_and_exit_code_2(capsys, args, message):
     code, _, err = run_cli(capsys, *args)
     assert code == 2
     assert message in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_xla_options_reach_the_training_program(capsys, tmp_path):
+    """``train.xla_options`` go to XLA with the chunk program: one XLA does not know is refused in
+    one line when the program compiles."""
+    overrides = [*TINY, "train.xla_options={xla_no_such_option: 1}"]
+    code, _, err = run_cli(capsys, "train", "--run-dir", str(tmp_path / "run"), "--quiet", *sets(overrides))
+    assert code == 2 and "No such compile option: 'xla_no_such_option'" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 

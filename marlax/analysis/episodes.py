@@ -11,17 +11,24 @@ greedy or sampled actions; default: the mode the run evaluated with) from the fi
 ``figures/trajectory-LABEL.png``: the episode's paths and covered tiles, and beside them the
 tiles tinted by the agent first on each (the paper's division of labour). Runs that
 are not finished are listed, not rendered.
+
+Each rendered entry also writes its markdown to ``figures/episode-LABEL.json``. A run without
+checkpoints (a report folder kept without them, as ``docs/results/`` keeps studies) is not played
+again: its entry is that stored markdown, beside the figures already in the folder, so the page
+regenerates the same from the files it keeps; with neither, the entry says so.
 """
 
 from __future__ import annotations
 
 import inspect
+import json
 import textwrap
 from typing import Any
 
 from marlax.analysis import figures
 from marlax.analysis import metrics as m
 from marlax.errors import MarlaxError
+from marlax.files import atomic_write
 
 
 def _file_stem(spec: dict[str, Any]) -> str:
@@ -101,6 +108,30 @@ def _render(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> li
     return [f"### {title}", " ".join(images), f"One episode: {facts}."]
 
 
+def _stored(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> list[str] | None:
+    """The markdown an earlier report wrote for this entry when ``run`` keeps no checkpoints to play
+    it again (None: it has them); a one-line note when nothing was stored either."""
+    from marlax.experiment.rundir import RunDir
+
+    kept = RunDir(run.path).checkpoints
+    if kept.is_dir() and any(kept.iterdir()):
+        return None
+    stored = report.directory.figures / _record_name(spec)
+    if stored.is_file():
+        return list(json.loads(stored.read_text())["lines"])
+    return [f"- {title}: not rendered: the run keeps no checkpoints, and no earlier report stored it."]
+
+
+def records(report: Any) -> set[str]:
+    """The names in ``figures/`` of the stored markdown of every ``report.episodes`` entry."""
+    specs = (report.record.get("report") or {}).get("episodes") or []
+    return {_record_name(spec) for spec in specs}
+
+
+def _record_name(spec: dict[str, Any]) -> str:
+    return f"episode-{_file_stem(spec)}.json"
+
+
 def sections(report: Any) -> list[str]:
     """Markdown blocks of every ``report.episodes`` entry (figures into the report's ``figures/``)."""
     specs = (report.record.get("report") or {}).get("episodes") or []
@@ -118,8 +149,15 @@ def sections(report: Any) -> list[str]:
             state = next(j for j in report.jobs if j["label"] == label)
             out.append(f"- {title}: not rendered: the run is {report.state(state)}.")
             continue
+        kept = _stored(report, spec, run, title)
+        if kept is not None:
+            out += kept
+            continue
         try:
-            out += _render(report, spec, run, title)
+            lines = _render(report, spec, run, title)
+            record = report.directory.figures / _record_name(spec)
+            atomic_write(record, json.dumps({"lines": lines}, indent=1) + "\n")
+            out += lines
         except (MarlaxError, OSError) as err:  # the report goes on without this episode
             out.append(f"- {title}: not rendered: {err}")
     return out

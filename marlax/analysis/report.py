@@ -456,16 +456,16 @@ def write(path: str | pathlib.Path) -> pathlib.Path:
             "claims": checked,
         }
         atomic_write(folder / CLAIMS, json.dumps(record, indent=1) + "\n")
-    _remove_unlinked_figures(report.directory.figures, text)
+    _remove_unlinked_figures(report.directory.figures, text, episodes.records(report))
     return target
 
 
-def _remove_unlinked_figures(folder: pathlib.Path, text: str) -> None:
-    """Delete the files in ``folder`` that ``text`` does not link (``figures/NAME``): an earlier
-    report's figures whose names changed (another seed, mode or task) would otherwise stay beside
-    the current ones."""
+def _remove_unlinked_figures(folder: pathlib.Path, text: str, keep: set[str]) -> None:
+    """Delete the files in ``folder`` that ``text`` does not link (``figures/NAME``) and ``keep`` does
+    not name: an earlier report's figures whose names changed (another seed, mode or task) would
+    otherwise stay beside the current ones."""
     if not folder.is_dir():
         return
     for path in folder.iterdir():
-        if path.is_file() and f"]({folder.name}/{path.name})" not in text:
+        if path.is_file() and path.name not in keep and f"]({folder.name}/{path.name})" not in text:
             path.unlink()

@@ -69,6 +69,12 @@ class TrainConfig:
         False,
         "also log metrics and evaluations to TensorBoard in the run's tensorboard/ ([tensorboard] extra)",
     )
+    xla_options: dict[str, Any] = doc(
+        {},
+        "XLA compiler options of the training program, over the process's XLA_FLAGS (e.g. "
+        "{xla_backend_optimization_level: 0, xla_cpu_use_fusion_emitters: false} on the CPU: a short "
+        "run compiles about 3x faster, and runs about 3x slower)",
+    )
 
     def __post_init__(self) -> None:
         check(
@@ -89,6 +95,12 @@ class TrainConfig:
         check(self.chunk_updates >= 0, f"train.chunk_updates must be >= 0, got {self.chunk_updates}")
         check(self.eval_episodes >= 1, f"train.eval_episodes must be >= 1, got {self.eval_episodes}")
         check(self.eval_every >= 0, f"train.eval_every must be >= 0, got {self.eval_every}")
+        for name, value in self.xla_options.items():
+            check(
+                str(name).startswith("xla_") and isinstance(value, bool | int | float | str),
+                f"train.xla_options: {name!r}: {value!r} is not an XLA option; allowed: xla_* names with "
+                "a bool, number or string value",
+            )
 
 
 def _default_section(registry: Registry) -> Any:

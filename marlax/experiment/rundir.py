@@ -10,6 +10,7 @@ and renamed into place, so an interrupted write never leaves half a file.
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import os
@@ -42,7 +43,13 @@ def csv_text(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def read_csv(path: pathlib.Path) -> list[dict[str, str]]:
-    """Rows of a CSV file as dicts of strings (empty list if missing)."""
+    """Rows of a CSV file as dicts of strings (empty list if missing). Without ``path``, its gzipped
+    copy ``path.gz`` is read: a report folder kept in a repository may hold its long CSVs so
+    (``docs/results/``)."""
+    packed = path.with_name(path.name + ".gz")
+    if not path.exists() and packed.exists():
+        with gzip.open(packed, "rt", newline="") as f:
+            return list(csv.DictReader(f))
     if not path.exists():
         return []
     with path.open() as f:

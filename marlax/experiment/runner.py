@@ -139,6 +139,11 @@ def run_once_options() -> dict[str, Any] | None:
     return RUN_ONCE_COMPILER_OPTIONS if backend.on_cpu() else None
 
 
+def chunk_options(config: cfg.Config) -> dict[str, Any] | None:
+    """The training chunk's compiler options: ``train.xla_options`` (None: the process's flags)."""
+    return dict(config.train.xla_options) or None
+
+
 # The name of the vmap axis of seed slots (VecEnv agrees over it on whether to reset).
 SEED_AXIS = "seeds"
 
@@ -189,8 +194,9 @@ def compile_learner(
     if shards > 1:
         return _data_parallel(config, env, placement, learner, slots)
     init = jax.jit(init_seeds(learner.init, slots), compiler_options=run_once_options())
+    options = chunk_options(config)
     if sharding is None:
-        chunk = jax.jit(chunk_over_seeds(learner, slots), donate_argnums=0)
+        chunk = jax.jit(chunk_over_seeds(learner, slots), donate_argnums=0, compiler_options=options)
     else:
         # Each device runs its own seeds (shard_map): nothing crosses devices, the seed axis the
         # reset branch agrees over is the device's own, and one seed per device is not vmapped.
@@ -204,6 +210,7 @@ def compile_learner(
                 check_vma=False,
             ),
             donate_argnums=0,
+            compiler_options=options,
         )
     return Compiled(learner, init, chunk, sharding, slots, placement=sharding, state_shardings=sharding)
 
@@ -276,6 +283,7 @@ def _data_parallel(
             check_vma=False,
         ),
         donate_argnums=0,
+        compiler_options=chunk_options(config),
     )
     shardings = jax.tree_util.tree_map(lambda p: jax.sharding.NamedSharding(mesh, p), spec)
     return Compiled(
@@ -417,15 +425,24 @@ def prepare(config: cfg.Config, compiled: Compiled, keys: jax.Array, pool: Threa
     cores). A compiled evaluator lands in ``jax.jit``'s own cache, where the later call finds it.
     """
     spec = compiled.state_spec(keys)
-    chunk = pool.submit(
-        lambda: compiled.chunk.lower(spec, np.int32(compiled.learner.chunk_updates)).compile()
-    )
+    chunk = pool.submit(compile_chunk, config, compiled, spec)
     if compiled.slots == config.train.seeds:  # padded slots are dropped before evaluating
         eval_keys = seed_keys(config, EVAL_SEED_OFFSET)
         for mode in final_modes(config):
             fn = evaluator(compiled.learner, config.train.eval_episodes, mode)
             pool.submit(lambda fn=fn: fn.lower(spec.params, eval_keys).compile())
     return chunk
+
+
+def compile_chunk(config: cfg.Config, compiled: Compiled, spec: Any) -> Any:
+    """The chunk program's executable for states like ``spec``; an option XLA does not know in
+    ``train.xla_options`` is a one-line error."""
+    try:
+        return compiled.chunk.lower(spec, np.int32(compiled.learner.chunk_updates)).compile()
+    except jax.errors.JaxRuntimeError as err:
+        if config.train.xla_options and "compile option" in str(err):
+            raise MarlaxError(f"train.xla_options: {str(err).splitlines()[0]}") from None
+        raise
 
 
 def final_modes(config: cfg.Config) -> tuple[str, str]:

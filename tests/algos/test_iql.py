@@ -14,6 +14,7 @@ from marlax.experiment import config as cfg
 from marlax.experiment import runner
 from marlax.experiment.rundir import METRICS, RunDir
 from tests.cut_back import cut_back, resume
+from tests.xla_flags import OPTIMISED
 
 QUIET = dict(progress=False, log=lambda _: None)
 GRID = [
@@ -60,6 +61,7 @@ def test_iql_learns_a_small_foraging_grid(tmp_path):
             "train.chunk_updates=1250",
             "train.eval_episodes=64",
             "train.eval_greedy=true",
+            OPTIMISED,
         ]
     )
     run = RunDir(tmp_path / "run")

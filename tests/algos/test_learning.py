@@ -4,8 +4,9 @@ import pytest
 
 from marlax.experiment import runner
 from marlax.experiment.rundir import RunDir
+from tests.xla_flags import OPTIMISED
 
-FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3"]
+FAST = ["train.total_steps=81920", "train.eval_episodes=32", "algo.lr=3e-3", OPTIMISED]
 
 
 @pytest.mark.parametrize(

@@ -16,6 +16,7 @@ from marlax.experiment import runner
 from marlax.experiment.checkpoint import Checkpoints
 from marlax.experiment.rundir import METRICS, RunDir
 from tests.cut_back import cut_back, resume
+from tests.xla_flags import OPTIMISED
 
 QUIET = dict(progress=False, log=lambda _: None)
 CONTINUOUS = ["env.id=simple_spread-v3", "env.options.continuous_actions=true"]
@@ -58,6 +59,7 @@ def test_sac_learns_continuous_spread(tmp_path):
             "train.total_steps=20000",
             "train.chunk_updates=1250",
             "train.eval_episodes=32",
+            OPTIMISED,
         ]
     )
     summary = runner.train(config, RunDir(tmp_path / "run"), **QUIET)

@@ -2,6 +2,7 @@
 episode of a trained run as a GIF and a trajectory figure), and their validation."""
 
 import json
+import shutil
 
 import imageio.v3 as iio
 import numpy as np
@@ -201,3 +202,11 @@ def test_episodes_render_a_trained_coverage_run_and_list_unfinished_ones(tmp_pat
     assert "- PPO big on Coverage 5x5: not rendered: the run is not finished." in text
     # The trained run's metrics.csv has policy_loss; the absent column is listed, not drawn.
     assert "### Losses: Coverage 5x5" in text and "no_such_column (PPO)" in text
+    # Kept without checkpoints (as docs/results/ keeps studies), the page comes out the same from the
+    # markdown each rendered entry stored beside its figures; an entry with nothing stored says so.
+    shutil.rmtree(study / "runs/cov/checkpoints")
+    assert report.write(study).read_text() == text
+    (study / f"figures/episode-{stem}.json").unlink()
+    again = report.write(study).read_text()
+    note = "- Five by five: not rendered: the run keeps no checkpoints, and no earlier report stored it."
+    assert note in again
