@@ -14,7 +14,18 @@ import typing
 from collections.abc import Mapping
 from typing import Any
 
+import yaml
+
 from marlax.errors import MarlaxError, suggest
+
+# libyaml's parser where PyYAML was built with it: the same documents as ``yaml.safe_load``, parsed
+# several times faster (planning the bundled studies parses about 4,600 settings and presets).
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def parse_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)``, with libyaml's parser where available."""
+    return yaml.load(text, Loader=_SAFE_LOADER)  # noqa: S506 (a safe loader)
 
 
 def doc(default: Any, text: str) -> Any:

@@ -18,7 +18,7 @@ import yaml
 
 from marlax.curriculum.config import CurriculumConfig
 from marlax.errors import MarlaxError
-from marlax.fields import apply, check, doc
+from marlax.fields import apply, check, doc, parse_yaml
 from marlax.registry import LEARNERS, NETWORKS, Registry
 from marlax.sharing.seps import SePSConfig
 
@@ -239,7 +239,7 @@ def parse_override(text: str) -> dict[str, Any]:
     """``"a.b=value"`` -> ``{"a": {"b": value}}`` with ``value`` parsed as YAML."""
     key, raw = split_setting(text, "override", "key=value, e.g. algo.lr=3e-4")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = parse_yaml(raw) if raw.strip() else ""
     except yaml.YAMLError:
         value = raw
     if isinstance(value, str) and _looks_numeric(value):

@@ -11,10 +11,9 @@ from __future__ import annotations
 import importlib.resources
 from typing import Any
 
-import yaml
-
 from marlax.errors import MarlaxError, suggest
 from marlax.experiment.config import merge
+from marlax.fields import parse_yaml
 
 DEFAULT_PRESET = "ippo_spread"
 
@@ -35,10 +34,10 @@ def available() -> dict[str, str]:
 
 def load(name: str) -> dict[str, Any]:
     """The overrides of preset ``name``."""
-    names = available()
-    if name not in names:
+    if not name or "/" in name or not (_folder() / f"{name}.yaml").is_file():
+        names = available()
         raise MarlaxError(f"unknown preset {name!r}{suggest(name, names)}; see `marlax presets`")
-    data = yaml.safe_load((_folder() / f"{name}.yaml").read_text()) or {}
+    data = parse_yaml((_folder() / f"{name}.yaml").read_text()) or {}
     if not isinstance(data, dict):
         raise MarlaxError(f"preset {name!r} is not a mapping of config sections")
     base = data.pop("base", None)

@@ -265,6 +265,11 @@ def _strong(tree: Any) -> Any:
     return jax.tree_util.tree_map(lambda x: jax.lax.convert_element_type(x, jnp.asarray(x).dtype), tree)
 
 
+# Observation shapes of JaxMARL resets by the key of the options that decide them: tracing a reset
+# took 0.7 s for SMAX 3m, and planning the bundled studies builds SMAX worlds 48 times (34 s of it).
+_RESET_SHAPES: dict[Any, Any] = {}
+
+
 class JaxMARLWorld(MultiAgentEnv):
     """A JaxMARL environment behind the marlax contract (module docstring)."""
 
@@ -279,7 +284,10 @@ class JaxMARLWorld(MultiAgentEnv):
         shared_reward: bool = False,
         terminates: bool = True,
         state_dim: int | None = None,
+        shapes_key: Any = None,
     ) -> None:
+        """``shapes_key``: hashable options that decide the reset's observation shapes (None: trace
+        the reset every time), so worlds built alike trace it once per process."""
         from jaxmarl.environments.multi_agent_env import MultiAgentEnv as JaxMARLBase
 
         self.jaxmarl_env = env
@@ -289,7 +297,11 @@ class JaxMARLWorld(MultiAgentEnv):
             raise MarlaxError(f"{name}: the JaxMARL environment has no agents")
         # The true sizes, from a trace of reset: JaxMARL's declared spaces can disagree with its
         # observations (simple_tag's are computed for its default agent counts).
-        obs_shapes, _ = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+        obs_shapes = None if shapes_key is None else _RESET_SHAPES.get(shapes_key)
+        if obs_shapes is None:
+            obs_shapes, _ = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+            if shapes_key is not None:
+                _RESET_SHAPES[shapes_key] = obs_shapes
         missing = [a for a in self.agent_names if a not in obs_shapes]
         if missing:
             raise MarlaxError(f"{name}: reset gives no observation for {', '.join(missing)}")
@@ -473,6 +485,7 @@ class SMAXWorld(JaxMARLWorld):
             shared_reward=True,
             terminates=True,
             state_dim=int(env.state_size),
+            shapes_key=("smax", map_name, observation_type, see_enemy_actions, continuous_actions),
         )
 
     def _sides(self, world: Any) -> tuple[jax.Array, jax.Array]:

@@ -46,6 +46,7 @@ from typing import Any
 import yaml
 
 from marlax.errors import MarlaxError, suggest
+from marlax.fields import parse_yaml
 from marlax.studies import grid as grids
 from marlax.studies import report_spec
 
@@ -468,7 +469,7 @@ def available() -> dict[str, str]:
 def parse(text: str, name: str) -> Study:
     """A study from YAML text (its first-line comment is the default description)."""
     try:
-        data = yaml.safe_load(text) or {}
+        data = parse_yaml(text) or {}
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         line = f" (line {mark.line + 1})" if mark is not None else ""
