@@ -14,7 +14,8 @@ test suite checks the pages without the bench extra):
   ``football_transfer``: ``benchmarks/football_transfer.py``, MAPPO trained in ``football-v0``
   played in GRF;
 * ``docs/networks.md``, ``neighbours``: ``benchmarks/networks.py --kinds gnn,egnn,e2gn2,mlp
-  --agents 3,100``, the graph kinds with and without a neighbour cap.
+  --agents 3,100``, the graph kinds with and without a neighbour cap, and ``mast_cost``: MAST beside
+  the MLP on football 11 vs 11 observations, time and XLA's flop count per agent-step.
 
     python benchmarks/doc_tables.py           # print every generated section
     python benchmarks/doc_tables.py --check   # exit 1 if a page is not what the results give
@@ -121,6 +122,33 @@ def neighbours_section(data: dict[str, Any]) -> list[str]:
     return lines + rt.table(header, ["l"] + ["r"] * (len(header) - 1), rows)
 
 
+def mast_cost_section(data: dict[str, Any]) -> list[str]:
+    results, versus = data["results"], data["versus_mlp"]["mast"]
+    header = ["controlled players N", "MLP µs", "MAST µs", "time MAST / MLP"]
+    header += ["MLP flops", "MAST flops", "flops MAST / MLP"]
+    rows = []
+    for n in sorted(results["mlp"], key=int):
+        mlp, mast = results["mlp"][n], results["mast"][n]
+        rows.append(
+            [
+                n,
+                f"{mlp['us_per_agent_step']:.1f}",
+                f"{mast['us_per_agent_step']:.1f}",
+                rt.times(versus[n]["time"]),
+                f"{mlp['flops_per_agent_step'] / 1e3:,.0f}k",
+                f"{mast['flops_per_agent_step'] / 1e3:,.0f}k",
+                rt.times(versus[n]["flops"]),
+            ]
+        )
+    lines = [
+        "One forward and backward pass of the actor and critic per agent-step, on "
+        f"`{data['settings']['world']}` (23 entities: 22 players and the ball), beside XLA's own count of "
+        f"the pass's floating-point operations per agent-step ({rt.load_text(data)}):",
+        "",
+    ]
+    return lines + rt.table(header, ["r"] * len(header), rows)
+
+
 def football_grf_section(data: dict[str, Any]) -> list[str]:
     lines = [
         f"{data['episodes']} episodes per scenario, policy and world, `football-v0 / GRF` "
@@ -176,6 +204,10 @@ def football_transfer_section(data: dict[str, Any]) -> list[str]:
 
 
 NEIGHBOURS_RESULTS = "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100"
+MAST_COST_RESULTS = (
+    "networks--kinds=mlp,mast--variants=--agents=3,10--world=football-v0"
+    "--world-options=scenario=11_vs_11_hard_stochastic--agents-option=controlled"
+)
 
 SECTIONS: dict[str, tuple[str, str, Callable[[dict[str, Any]], list[str]]]] = {
     "curriculum_lbf": ("docs/curriculum.md", "curriculum_lbf", curriculum_section),
@@ -187,6 +219,7 @@ SECTIONS: dict[str, tuple[str, str, Callable[[dict[str, Any]], list[str]]]] = {
         "networks--kinds=gnn,egnn,e2gn2,mlp--agents=3,100",
         neighbours_section,
     ),
+    "mast_cost": ("docs/networks.md", MAST_COST_RESULTS, mast_cost_section),
 }
 """Section name -> (page, results file without ``.json``, renderer)."""
 
