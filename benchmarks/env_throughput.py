@@ -19,6 +19,10 @@ environments counts ``B`` env steps):
   loop; ``B`` copies stepped one after another for ``B <= --mpe2-max-batch``,
   larger batches are skipped (listed under ``skipped``).
 
+Every JAX contender compiles in this one process with the same XLA flags: XLA's defaults, or with
+``--marlax-flags`` the ``marlax`` command's (``marlax.hostflags``: LLVM level 1, YNNPACK for single
+dots only); the JSON records which (``settings.xla_flags``).
+
 Compilation is excluded: each contender runs once before timing. Then every
 repeat times each contender once, round-robin, and the figure is the median.
 The scans carry the observations so that nothing a learner would read is
@@ -226,13 +230,18 @@ def main() -> None:
         default=64,
         help="largest batch the mpe2 Python loop runs (copies stepped in turn)",
     )
+    parser.add_argument(
+        "--marlax-flags",
+        action="store_true",
+        help="compile every JAX contender with the marlax command's XLA flags instead of XLA's defaults",
+    )
     common.add_output_arg(parser)
     args = parser.parse_args()
 
     libs = common.parse_choices(parser, args.libs, LIBS, "libs")
     if args.marlax_devices < 2 and "marlax_sharded" in libs:
         libs.remove("marlax_sharded")
-    common.force_host_devices(max(args.marlax_devices, 1))
+    common.force_host_devices(max(args.marlax_devices, 1), marlax_flags=args.marlax_flags)
     import jax
 
     jax.config.update("jax_platforms", "cpu")
@@ -307,6 +316,7 @@ def main() -> None:
             "marlax_devices": args.marlax_devices,
             "torch_threads": args.torch_threads,
             "mpe2_max_batch": args.mpe2_max_batch,
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
         },
         "machine": common.machine(),
         "load_average_start": load_start,
