@@ -103,6 +103,22 @@ budgets:
       bpsh10-3col: [train.total_updates=2000]
       bpsh10-5col: [train.total_updates=2000]
     evaluation: {episodes: 10, periodic: 10}
+  # What a 2-core CPU trains in about two hours: Table 2's BPS (1), BPS-h (1) and C-RWARE 9 agents in 3
+  # colours with all four methods at 1M environment steps per seed (25,000 updates, a fifth of the
+  # paper's), and LBF at 500k, 3 seeds; the quick budget left C-RWARE at 0.10-0.15 for every method
+  # and LBF at 1.0 for all, so these rows decide nothing there. 10 periodic evaluations of 10 episodes.
+  cpu:
+    description: >-
+      BPS (1), BPS-h (1) and C-RWARE 9 agents 3 colours, all four methods, 1M environment steps per
+      seed, and LBF at 500k, 3 seeds; about two hours on a 2-core CPU
+    seeds: 3
+    only: [bps1, bpsh1, crware9-nops, crware9-fups, crware9-fupsplusid, crware9-seps, lbf]
+    tasks:
+      bps1: [train.total_updates=25000]
+      bpsh1: [train.total_updates=25000]
+      crware9: [train.total_updates=25000]
+      lbf: [train.total_updates=12500]
+    evaluation: {episodes: 10, periodic: 10}
 report:
   tables:
     - title: "Maximum evaluation return (Table 2; sampled actions, sum over agents)"

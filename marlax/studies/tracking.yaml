@@ -72,6 +72,20 @@ budgets:
       radius: [train.total_steps=60000]
       comp: [train.total_steps=60000]
     evaluation: {episodes: 10, periodic: 5}
+  # What a 2-core CPU trains in about two hours, from the quick budget's measured rates (3 seeds: SAC
+  # about 1,800 env steps/s, PPO about 16,000): every run, 400k environment steps per seed (6.7x the
+  # quick budget's SAC) and the cooperative PPO runs at the paper's 1M (a budget sets steps per task,
+  # so the competitive task's PPO trains as long as its SAC); 3 seeds; 10 periodic evaluations of 20
+  # episodes.
+  cpu:
+    description: >-
+      every run at 400k environment steps per seed, the cooperative PPO runs at the paper's 1M, 3
+      seeds; about two hours on a 2-core CPU
+    seeds: 3
+    overrides: [train.total_steps=400000]
+    tasks:
+      coop-ppo: [train.total_steps=1000000]
+    evaluation: {episodes: 20, periodic: 10}
 report:
   tables:
     - title: "Evaluation return (sampled actions; predators, or predators + prey in comp)"
