@@ -35,20 +35,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 
-def parse_variants(text: str) -> dict[str, tuple[str, dict[str, int | float]]]:
-    """``"gnn:neighbours=8"`` -> ``{"gnn[neighbours=8]": ("gnn", {"neighbours": 8})}``, one per item."""
-    variants: dict[str, tuple[str, dict[str, int | float]]] = {}
-    for item in filter(None, text.split(",")):
-        kind, _, assignments = item.partition(":")
-        options = {}
-        for assignment in filter(None, assignments.split(";")):
-            key, _, value = assignment.partition("=")
-            options[key] = float(value) if "." in value else int(value)
-        label = ";".join(f"{k}={v}" for k, v in options.items())
-        variants[f"{kind}[{label}]"] = (kind, options)
-    return variants
-
-
 def parse_options(text: str) -> dict[str, int | float | str]:
     """``"a=1;b=x"`` -> ``{"a": 1, "b": "x"}`` (numbers where they parse)."""
     options: dict[str, int | float | str] = {}
@@ -59,6 +45,17 @@ def parse_options(text: str) -> dict[str, int | float | str]:
         except ValueError:
             options[key] = value
     return options
+
+
+def parse_variants(text: str) -> dict[str, tuple[str, dict[str, int | float | str]]]:
+    """``"gnn:neighbours=8"`` -> ``{"gnn[neighbours=8]": ("gnn", {"neighbours": 8})}``, one per item."""
+    variants: dict[str, tuple[str, dict[str, int | float | str]]] = {}
+    for item in filter(None, text.split(",")):
+        kind, _, assignments = item.partition(":")
+        options = parse_options(assignments)
+        label = ";".join(f"{k}={v}" for k, v in options.items())
+        variants[f"{kind}[{label}]"] = (kind, options)
+    return variants
 
 
 def runner(
@@ -132,6 +129,7 @@ def main() -> None:
     )
     contenders = {kind: (kind, {}) for kind in kinds} | parse_variants(args.variants)
     kinds = list(contenders)
+    world = (args.world, parse_options(args.world_options), args.agents_option)
     load_start, ticks_start = common.load_average(), common.cpu_ticks()
     results: dict[str, dict] = {kind: {} for kind in kinds}
     skipped: dict[str, str] = {}
@@ -146,7 +144,6 @@ def main() -> None:
                 continue
             try:
                 base, options = contenders[kind]
-                world = (args.world, parse_options(args.world_options), args.agents_option)
                 runs[kind], sizes[kind], flops[kind] = runner(base, n, batch, args.calls, options, world)
             except MarlaxError as err:
                 skipped[kind] = str(err)
@@ -196,7 +193,7 @@ def main() -> None:
             "world": (
                 "simple_spread-v3 with N agents and N landmarks"
                 if args.world == "simple_spread-v3" and not args.world_options
-                else f"{args.world} {parse_options(args.world_options)} with {args.agents_option}=N"
+                else f"{args.world} {world[1]} with {args.agents_option}=N"
             ),
             "kinds": kinds,
             "agents": agents,

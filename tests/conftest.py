@@ -4,10 +4,9 @@ reference packages the test extra installs cannot be skipped (see ``tests/refere
 import os
 import pathlib
 
-# The tests compile with the LLVM level and kernel choice the marlax command uses (hostflags.configure:
-# level 1, which compiles 15-20% faster than XLA's default at the same run time; YNNPACK for single
-# dots only), set before JAX starts its backend; subprocesses of the tests get the same flags
-# (tests/xla_flags.py).
+# The tests compile with the runner's run-once options (LLVM level 0, the elemental emitters: their
+# programs are compile-bound) and the marlax command's kernel choice, set before JAX starts its
+# backend; subprocesses of the tests get the same flags (tests/xla_flags.py).
 from tests.xla_flags import COMPILE_FLAGS
 
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):

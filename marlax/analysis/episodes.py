@@ -122,10 +122,14 @@ def _stored(report: Any, spec: dict[str, Any], run: m.RunData, title: str) -> li
     return [f"- {title}: not rendered: the run keeps no checkpoints, and no earlier report stored it."]
 
 
+def _specs(report: Any) -> list[dict[str, Any]]:
+    """The study's ``report.episodes`` entries."""
+    return (report.record.get("report") or {}).get("episodes") or []
+
+
 def records(report: Any) -> set[str]:
     """The names in ``figures/`` of the stored markdown of every ``report.episodes`` entry."""
-    specs = (report.record.get("report") or {}).get("episodes") or []
-    return {_record_name(spec) for spec in specs}
+    return {_record_name(spec) for spec in _specs(report)}
 
 
 def _record_name(spec: dict[str, Any]) -> str:
@@ -134,7 +138,7 @@ def _record_name(spec: dict[str, Any]) -> str:
 
 def sections(report: Any) -> list[str]:
     """Markdown blocks of every ``report.episodes`` entry (figures into the report's ``figures/``)."""
-    specs = (report.record.get("report") or {}).get("episodes") or []
+    specs = _specs(report)
     by_pair = {(j["task"], j["method"]): j["label"] for j in report.jobs}
     out = []
     for spec in specs:

@@ -46,13 +46,13 @@ def read_csv(path: pathlib.Path) -> list[dict[str, str]]:
     """Rows of a CSV file as dicts of strings (empty list if missing). Without ``path``, its gzipped
     copy ``path.gz`` is read: a report folder kept in a repository may hold its long CSVs so
     (``docs/results/``)."""
-    packed = path.with_name(path.name + ".gz")
-    if not path.exists() and packed.exists():
-        with gzip.open(packed, "rt", newline="") as f:
+    if path.exists():
+        with path.open() as f:
             return list(csv.DictReader(f))
-    if not path.exists():
+    packed = path.with_name(path.name + ".gz")
+    if not packed.exists():
         return []
-    with path.open() as f:
+    with gzip.open(packed, "rt", newline="") as f:
         return list(csv.DictReader(f))
 
 
