@@ -43,7 +43,8 @@ ESTIMATES = RESULTS / "estimates.json"
 
 PAPERS = {
     "seps": "Selective parameter sharing (SePS): NoPS, FuPS, FuPS+id and SePS with A2C",
-    "mast": "BMRL: set-transformer actors and critics (MAST), backward curriculum",
+    "mast": "BMRL: set-transformer actors and critics (MAST) and their ablations",
+    "bmrl": "BMRL: backward curriculum from demonstrations, MAST, MAT and MAPPO on football",
     "obsdesign": "Observation and policy design: MLP, GNN, EGNN, E2GN2; relative and absolute views",
     "simreal-methods": "Sim-to-real: centralised and hysteretic Q-learning, MAAC with linear features",
     "tracking": "UAV swarm tracking: SAC and PPO, shared and independent policies, shaping",

@@ -220,9 +220,10 @@ def random_value(run: RunData, metric: str) -> float:
     return float(np.mean(values)) if values else math.nan
 
 
-def eval_curve(run: RunData) -> tuple[np.ndarray, np.ndarray]:
-    """``(env_steps [U], returns [S, U])`` of the periodic evaluations and the final one, one row
-    per seed with periodic evaluations (NaN where a seed lacks one); empty without periodic ones."""
+def eval_curve(run: RunData, column: str = "return_mean") -> tuple[np.ndarray, np.ndarray]:
+    """``(env_steps [U], values [S, U])`` of ``column`` (the mean return, or a world metric) in the
+    periodic evaluations and the final one, one row per seed with periodic evaluations (NaN where
+    a seed lacks one); empty without periodic ones."""
     mode = trained_mode(run)
     periodic = _rows(run, mode, "train")
     seeds = sorted({r.seed for r in periodic})
@@ -231,7 +232,7 @@ def eval_curve(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     values = np.full((len(seeds), len(steps)), np.nan)
     for r in rows:
         if math.isfinite(r.env_steps):
-            values[seeds.index(r.seed), steps.index(r.env_steps)] = r.values.get("return_mean", math.nan)
+            values[seeds.index(r.seed), steps.index(r.env_steps)] = r.values.get(column, math.nan)
     return np.asarray(steps, dtype=float), values
 
 

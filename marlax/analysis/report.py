@@ -234,6 +234,36 @@ class Report:
             if want_eval and not use_eval:
                 caption += " (These runs have no periodic evaluations, so the training return is shown.)"
             out += [f"### {title}", f"![{title}: {what}](figures/{name})", caption]
+            out += self.world_curves(task, title, found)
+        return out
+
+    def world_curves(self, task: str, title: str, found: list[tuple[str, Any]]) -> list[str]:
+        """``report.eval_curves``: each world metric of the task's evaluations against env steps."""
+        from marlax.experiment.rundir import slug
+
+        out: list[str] = []
+        kinds = m.world_kinds([run for _, run in found])
+        for metric in self.record.get("report", {}).get("eval_curves", []):
+            key = metric[6:]
+            evals = [(meth, *m.eval_curve(run, key)) for meth, run in found]
+            if not all(steps.size and np.isfinite(values).any() for _, steps, values in evals):
+                continue
+            curves = [figures.Curve(meth, steps, values) for meth, steps, values in evals]
+            randoms = [v for _, run in found if math.isfinite(v := m.random_value(run, metric))]
+            what = m.metric_title(metric, kinds).removeprefix("final ")
+            name = f"curves-{slug(task)}-{slug(key)}.png"
+            figures.learning_curves(
+                self.directory.figures / name,
+                f"{title}: {what}",
+                curves,
+                self.palette,
+                ylabel=what,
+                reference=float(np.mean(randoms)) if randoms else None,
+                reference_label="uniform random policy (final evaluation)",
+            )
+            caption = f"Evaluation {what} against env steps per seed, mean across seeds, ± 1 std shaded"
+            caption += "; dashed: the uniform random policy." if randoms else "."
+            out += [f"![{title}: {what}](figures/{name})", caption]
         return out
 
     def block_sections(self) -> list[str]:

@@ -18,7 +18,13 @@ class CurriculumConfig:
     ``docs/curriculum.md``.
     """
 
-    demos: str = doc("", "demonstrations file (`marlax demos record`); empty: no curriculum (forward only)")
+    demos: str = doc(
+        "",
+        "demonstrations file (`marlax demos record`), or `script` / `script:NAME`: the run records "
+        "`episodes` of them by the world's script when it starts; empty: no curriculum (forward only)",
+    )
+    episodes: int = doc(32, "with demos=script: episodes the run records (the same for every seed)")
+    demo_seed: int = doc(0, "with demos=script: seed of the recorded episodes")
     q: float = doc(0.1, "truncated geometric offset p(k) = q (1 - q)^k for k < t_i, the rest at t_i")
     threshold: float = doc(0.8, "success rate of episodes started at the current level that raises it")
     min_episodes: int = doc(64, "episodes started at a level (per seed) before its success rate is judged")
@@ -35,6 +41,8 @@ class CurriculumConfig:
     )
 
     def __post_init__(self) -> None:
+        check(self.episodes >= 1, f"curriculum.episodes must be >= 1, got {self.episodes}")
+        check(self.demo_seed >= 0, f"curriculum.demo_seed must be >= 0, got {self.demo_seed}")
         check(0.0 < self.q <= 1.0, f"curriculum.q must be in (0, 1], got {self.q}")
         check(0.0 <= self.threshold <= 1.0, f"curriculum.threshold must be in [0, 1], got {self.threshold}")
         check(self.min_episodes >= 1, f"curriculum.min_episodes must be >= 1, got {self.min_episodes}")
@@ -50,3 +58,10 @@ class CurriculumConfig:
     def enabled(self) -> bool:
         """Whether training starts episodes from the demonstrations."""
         return bool(self.demos)
+
+    @property
+    def script(self) -> str | None:
+        """The script that records the run's demonstrations (``""``: the world's own), or ``None``
+        when they come from a file."""
+        kind, _, name = self.demos.partition(":")
+        return name if kind == "script" else None

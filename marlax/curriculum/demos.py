@@ -10,7 +10,8 @@ world's episode limit ``T``:
   ``[L, T, N]`` (0 after the end);
 * ``distance`` ``[L, T]`` float32: ``env.distance_to_goal`` of each stored state;
 * ``final_distance`` ``[L]``: that of the state after the last step;
-* ``length`` ``[L]`` int32: the steps each episode took;
+* ``length`` ``[L]`` int32: the steps each episode took, up to the step that first reached the
+  goal (``distance_to_goal <= goal_tolerance``; a world may play on after it);
 * ``meta``: JSON of the world id, its options, the marlax version, what played
   (``script:NAME`` or ``run:PATH``) and the state's leaf paths.
 
@@ -142,7 +143,10 @@ def record(
             state = tree_select(keep, next_state, state)
             obs = jnp.where(keep, next_obs, obs)
             length = length + alive.astype(jnp.int32)
-            alive = alive * (1.0 - jnp.logical_or(terminated, truncated))
+            # A demonstration ends where it first reaches the goal (a full match plays on after a
+            # goal; the curriculum's starts count back from the goal, not from the final whistle).
+            reached = env.distance_to_goal(next_state) <= env.goal_tolerance
+            alive = alive * (1.0 - (jnp.logical_or(terminated, truncated) | reached))
             return (obs, state, actor_carry, alive, length), out
 
         init = (obs, state, actor.carry, jnp.ones(()), jnp.zeros((), jnp.int32))

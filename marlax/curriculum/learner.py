@@ -21,7 +21,7 @@ import jax.numpy as jnp
 from marlax import algos
 from marlax.algos.base import Placement, scan_updates
 from marlax.curriculum.backward import BackwardCurriculum, CurriculumEnv, CurriculumState
-from marlax.curriculum.demos import load
+from marlax.curriculum.demos import Demos, load, record, script_actor
 from marlax.envs.core import MultiAgentEnv
 from marlax.errors import MarlaxError
 
@@ -99,6 +99,18 @@ def check_world(env: MultiAgentEnv) -> None:
     jax.eval_shape(env.start_from, state)
 
 
+def run_demos(config: Any, env: MultiAgentEnv) -> Demos:
+    """The run's demonstrations: the file ``curriculum.demos`` names, or ``curriculum.episodes``
+    episodes recorded now by the script it names (from ``curriculum.demo_seed``, so a resumed run
+    and every seed get the same ones)."""
+    options = config.curriculum
+    if options.script is None:
+        return load(options.demos, config.env.id, config.env.options, env)
+    key = jax.random.PRNGKey(options.demo_seed)
+    actor = script_actor(env, options.script)
+    return record(env, actor, options.episodes, key, config.env.id, config.env.options)
+
+
 def build_learner(config: Any, env: MultiAgentEnv, placement: Placement | None = None) -> Any:
     """The learner ``config`` names on world ``env``, under the curriculum when ``config.curriculum``
     has demonstrations."""
@@ -107,7 +119,7 @@ def build_learner(config: Any, env: MultiAgentEnv, placement: Placement | None =
         return algos.build(config, env, placement)
     placement = placement or Placement()
     check_world(env)
-    demos = load(options.demos, config.env.id, config.env.options, env)
+    demos = run_demos(config, env)
     rule = BackwardCurriculum(env, demos, options)
     inner = algos.build(config, CurriculumEnv(env, rule), placement)
     if not callable(getattr(inner, "update", None)):

@@ -10,8 +10,8 @@ description: >-
   (win_rate) is among the world metrics. GRF is not a marlax world and SMAX is not SMAC, so the numbers
   are not the paper's and the comparison is of its claims: MAST converges more reliably than every
   ablation, MAST-N is the worst, MAST-G improves on MAST-I. The tables report the evaluation return
-  (mean ± std across seeds). Not expressed: BMRL's backward curriculum (the paper's other
-  contribution) and MAT. The quick budget trains 3 seeds for far fewer updates and leaves SMAX out
+  (mean ± std across seeds). BMRL's backward curriculum (the paper's other contribution) and MAT
+  are the bmrl study's. The quick budget trains 3 seeds for far fewer updates and leaves SMAX out
   (see budgets).
 # The paper averages with Gaussian smoothing over an unstated number of seeds; 5 is our choice.
 seeds: 5

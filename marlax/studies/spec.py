@@ -10,7 +10,7 @@ A study is data, a YAML file whose first line is a ``# description`` comment::
       - task: spread
         method: IPPO
         preset: ippo_spread
-        overrides: [algo.lr=3e-4]
+        overrides: [algo.lr=3e-4]  # nested lists (anchors of shared settings) are flattened
         grid: {sharing.scheme: [none, full]}
         names: {sharing.scheme: {none: NoPS, full: FuPS}}
     evaluation: {episodes: 100, greedy: true, periodic: 40}
@@ -23,10 +23,12 @@ A study is data, a YAML file whose first line is a ``# description`` comment::
     report:
       tables: [{title: Evaluation return, metrics: [final_return, max_return, auc]}]
       curves: eval
+      eval_curves: [world:win_rate]   # optional: world metrics of the evaluations over training
       blocks: {updates: 100, metric: episode_return, unit: updates}   # optional
       # optional: sweeps, step_times, embeddings, claims, training, episodes
       # (see marlax.studies.report_spec)
     reference: {machine: ..., compile_seconds: 12, steps_per_second: {LABEL: 60000}}
+    x-shared: [&lr [algo.lr=3e-4]]   # keys starting with x- only hold YAML anchors
 
 A grid entry expands to one run per combination; its method name is the entry's
 ``method`` followed by the display ``names`` of its values (or ``key=value``), its
@@ -154,6 +156,7 @@ class Report:
     claims: tuple[report_spec.Claim, ...] = ()
     training: tuple[report_spec.Training, ...] = ()
     episodes: tuple[report_spec.Episode, ...] = ()
+    eval_curves: tuple[str, ...] = ()
 
     def record(self) -> dict[str, Any]:
         """The JSON form a study directory's ``study.json`` keeps."""
@@ -167,6 +170,7 @@ class Report:
             "claims": report_spec.record(self.claims),
             "training": report_spec.record(self.training),
             "episodes": report_spec.record(self.episodes),
+            **({"eval_curves": list(self.eval_curves)} if self.eval_curves else {}),
         }
 
 
@@ -220,14 +224,21 @@ def _check_keys(data: Any, allowed: tuple[str, ...], where: str) -> dict[str, An
 
 
 def _strings(value: Any, where: str) -> tuple[str, ...]:
+    """A list of ``KEY=VALUE`` overrides; nested lists (YAML anchors of shared settings) are
+    flattened in order."""
     if value is None:
         return ()
     if isinstance(value, str) or not isinstance(value, (list, tuple)):
         raise MarlaxError(f"{where} must be a list of KEY=VALUE overrides, got {value!r}")
+    out: list[str] = []
     for item in value:
-        if not isinstance(item, str) or "=" not in item:
+        if isinstance(item, (list, tuple)):
+            out.extend(_strings(item, where))
+        elif not isinstance(item, str) or "=" not in item:
             raise MarlaxError(f"{where}: {item!r} is not a KEY=VALUE override")
-    return tuple(value)
+        else:
+            out.append(item)
+    return tuple(out)
 
 
 def _int(value: Any, where: str, minimum: int) -> int:
@@ -342,7 +353,7 @@ def _report(
 ) -> Report:
     if data is None:
         return Report()
-    extra = ("sweeps", "step_times", "embeddings", "claims", "training", "episodes")
+    extra = ("sweeps", "step_times", "embeddings", "claims", "training", "episodes", "eval_curves")
     data = _check_keys(data, ("tables", "curves", "blocks", *extra), "report")
     curves = data.get("curves", "eval")
     if curves not in CURVES:
@@ -380,7 +391,17 @@ def _report(
         report_spec.claims(data.get("claims"), tasks),
         report_spec.training(data.get("training"), tasks),
         report_spec.episodes(data.get("episodes"), tasks, pairs),
+        _eval_curves(data.get("eval_curves")),
     )
+
+
+def _eval_curves(data: Any) -> tuple[str, ...]:
+    """``report.eval_curves``: world metrics (``world:KEY``) drawn over training like the return."""
+    if data is None:
+        return ()
+    if not isinstance(data, list) or not all(isinstance(x, str) and x.startswith("world:") for x in data):
+        raise MarlaxError(f"report.eval_curves must be a list of world:KEY metrics, got {data!r}")
+    return tuple(data)
 
 
 def _blocks(data: Any) -> Blocks | None:
@@ -424,6 +445,8 @@ def from_dict(data: Mapping[str, Any], name: str, description: str = "") -> Stud
         "report",
         "reference",
     )
+    # Top-level ``x-...`` keys only hold YAML anchors that the runs refer to.
+    data = {k: v for k, v in data.items() if not str(k).startswith("x-")}
     data = _check_keys(data, allowed, f"study {name!r}")
     raw_tasks = data.get("tasks")
     if not isinstance(raw_tasks, Mapping) or not raw_tasks:

@@ -46,7 +46,9 @@ def fake_run(
             update = steps // steps_per_update
             rows.append(
                 {"seed": s, "mode": mode, "phase": "train", "update": update, "env_steps": steps,
-                 "episodes": 8, "return_mean": values[s], "return_std": 1.0}
+                 "episodes": 8, "return_mean": values[s], "return_std": 1.0,
+                 **{key: per_seed[s] * steps / (updates * steps_per_update)
+                    for key, per_seed in (world or {}).items()}}
             )  # fmt: skip
     for which, value in ((mode, None), ("random", random)):
         for s in seeds:

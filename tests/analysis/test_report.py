@@ -61,6 +61,27 @@ def test_table_is_recomputed_from_the_runs_csv_files(study):
         assert f"](figures/curves-{task}.png)" in text
 
 
+def test_eval_curves_draw_world_metrics_of_the_evaluations_over_training(tmp_path):
+    world = {"coverage": [0.5, 0.7, 0.9]}
+    path = fake_study(
+        tmp_path / "study",
+        {("a", "M1"): {"final": [1.0, 2.0, 3.0], "curve": CURVE, "world": world}},
+        {"a": "Task A"},
+    )
+    record = json.loads((path / "study.json").read_text())
+    record["report"]["eval_curves"] = ["world:coverage", "world:absent"]
+    (path / "study.json").write_text(json.dumps(record))
+    text = report.write(path).read_text()
+    figure = path / "figures" / "curves-a-coverage.png"
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](figures/curves-a-coverage.png)" in text
+    assert "Evaluation coverage (" in text
+    assert not (path / "figures" / "curves-a-absent.png").exists()  # no run reports it: no figure
+    run = metrics.load(path / "runs" / "a-m1")
+    steps, values = metrics.eval_curve(run, "coverage")
+    np.testing.assert_allclose(steps, [100, 200, 400])
+    np.testing.assert_allclose(values[:, -1], world["coverage"])  # the final evaluation's values
+
+
 def test_report_changes_when_the_csv_files_change(study):
     first = report.write(study).read_text()
     rows = (study / "runs" / "a-m1" / "eval.csv").read_text().replace(",3.0,1.0", ",30.0,1.0")

@@ -26,6 +26,11 @@ def curriculum(demos_file):
     return [*WORLD, f"curriculum.demos={demos_file}", "curriculum.min_episodes=4", "curriculum.threshold=0.3"]
 
 
+# The run records its own demonstrations: the conftest file's 8 episodes of the script, from seed 0.
+BY_SCRIPT = [*WORLD, "curriculum.demos=script", "curriculum.episodes=8", "curriculum.min_episodes=4"]
+BY_SCRIPT += ["curriculum.threshold=0.3"]
+
+
 def train(tmp_path, name, overrides, **kwargs):
     config, preset = runner.resolve(None, TINY + overrides, seeds=1)
     run = RunDir(tmp_path / name)
@@ -41,9 +46,11 @@ def test_ppo_under_the_curriculum_logs_its_metrics_and_resumes_exactly(tmp_path,
     assert all(float(r["dist2goal"]) >= 0.0 for r in first)
     assert all(float(r["curriculum_level"]) >= 0 for r in rows)
     assert math.isfinite(summary["eval_return_mean"])
-    part, partial = train(tmp_path, "part", curriculum(demos_file), stop_after_chunks=1)
+    # Interrupted and resumed, with the demonstrations recorded by the run itself (the same
+    # episodes as the file's): the metrics are the uninterrupted run's, byte for byte.
+    part, partial = train(tmp_path, "part", BY_SCRIPT, stop_after_chunks=1)
     assert not partial["finished"]
-    config, preset = runner.resolve(None, TINY + curriculum(demos_file), seeds=1)
+    config, preset = runner.resolve(None, TINY + BY_SCRIPT, seeds=1)
     resumed = runner.train(config, part, preset, progress=False, log=lambda _: None)
     assert resumed["finished"]
     assert (full.path / METRICS).read_text() == (part.path / METRICS).read_text()

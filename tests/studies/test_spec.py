@@ -1,6 +1,7 @@
 """Study specifications: bundled studies, grids, budgets, validation."""
 
 import pytest
+import yaml
 
 from marlax.errors import MarlaxError
 from marlax.experiment.studydir import StudyDir
@@ -77,6 +78,20 @@ def test_grid_entries_expand_to_labelled_runs():
     ]
     assert study.runs[2].label == "t-ippo-sharing.scheme-fullplusid-algo.lr-0.001"
     assert study.runs[3].overrides == ("sharing.scheme=full+id", "algo.lr=0.0003")
+
+
+def test_shared_settings_are_anchors_in_x_keys_and_nested_overrides_flatten():
+    text = """
+x-settings:
+  - &fast [algo.lr=1e-3, algo.num_envs=4]
+tasks: {t: {}}
+runs:
+  - {task: t, method: A, preset: ippo_spread, overrides: [*fast, sharing.scheme=none]}
+"""
+    study = spec.from_dict(yaml.safe_load(text), "x")
+    assert study.runs[0].overrides == ("algo.lr=1e-3", "algo.num_envs=4", "sharing.scheme=none")
+    with pytest.raises(MarlaxError, match=r"runs\[0\].overrides: 3 is not a KEY=VALUE override"):
+        spec.from_dict({"tasks": {"t": {}}, "runs": [{"task": "t", "preset": "p", "overrides": [[3]]}]}, "y")
 
 
 def test_grid_options_of_the_command_line():

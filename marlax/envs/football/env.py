@@ -32,11 +32,13 @@ distance to the opponent goal (thresholds ``0.99 - 0.8 k / 9``) an agent first r
 own player on the ball, and the zones not collected yet when the team scores.
 
 ``info`` (scalars, float32 unless said): ``goals_scored``, ``goals_conceded`` (1 on the step of a
-goal), ``out_of_play`` and ``possession_lost`` (1 on the step the ball left play or the right
-team won it), ``checkpoint_reward`` (the step's checkpoint reward summed over agents),
-``end_cause`` int32 (0 running, 1 scored, 2 conceded, 3 out of play, 4 possession lost, 5 time
-limit; nonzero only on the last step, so its episode total is the cause), ``score_left``,
-``score_right`` int32. With ``shaping`` (the BMRL paper's terms, ``football/shaping.py``) also
+goal), ``goal_score`` (their difference: its episode total is the BMRL paper's goal score, +1 a
+goal scored, -1 one conceded; evaluation's ``win_rate`` is the share of episodes it ends above 0,
+a won match or a scored academy attack), ``out_of_play`` and ``possession_lost`` (1 on the step
+the ball left play or the right team won it), ``checkpoint_reward`` (the step's checkpoint reward
+summed over agents), ``end_cause`` int32 (0 running, 1 scored, 2 conceded, 3 out of play, 4
+possession lost, 5 time limit; nonzero only on the last step, so its episode total is the cause),
+``score_left``, ``score_right`` int32. With ``shaping`` (the BMRL paper's terms, ``football/shaping.py``) also
 ``shaping_<term>`` per named term and ``unshaped_reward`` (summed over agents).
 
 Backward curricula (``marlax.curriculum``, ``docs/curriculum.md``): ``distance_to_goal`` is the
@@ -82,6 +84,7 @@ class Football(MultiAgentEnv):
     metric_kinds = {
         "goals_scored": "total",
         "goals_conceded": "total",
+        "goal_score": "total",
         "out_of_play": "rate",
         "possession_lost": "rate",
         "checkpoint_reward": "total",
@@ -91,7 +94,7 @@ class Football(MultiAgentEnv):
         **{f"shaping_{term}": "total" for term in shaping_terms.TERMS},
         "unshaped_reward": "total",
     }
-    episode_rates = {"goal_rate": ("goals_scored", "any")}
+    episode_rates = {"goal_rate": ("goals_scored", "any"), "win_rate": ("goal_score", "any")}
     goal_tolerance = 0.0  # curricula: only a goal reaches the goal (distance 0)
     demo_script = "builtin"  # envs.scripted: the built-in AI plays the agents' players
 
@@ -275,6 +278,7 @@ class Football(MultiAgentEnv):
         info = {
             "goals_scored": scored.astype(jnp.float32),
             "goals_conceded": conceded.astype(jnp.float32),
+            "goal_score": scored.astype(jnp.float32) - conceded.astype(jnp.float32),
             "out_of_play": (out > 0).astype(jnp.float32),
             "possession_lost": lost.astype(jnp.float32),
             "checkpoint_reward": jnp.sum(bonus),

@@ -6,7 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import marlax
 from marlax.cli import main
+from marlax.curriculum import demos
 from marlax.envs.football import constants as C
 from tests.envs.football.test_football import free_ball, world
 
@@ -53,3 +55,16 @@ def test_record_builtin_demos_end_at_zero_when_they_score(tmp_path):
     scored = rewards[:, :, 0].sum(1) > 0  # the scoring reward: +1 on the step of a goal
     assert scored.any()  # the built-in AI scores from the close-shot start
     np.testing.assert_array_equal(final == 0, scored)
+
+
+def test_a_recording_of_a_full_match_stops_at_its_first_goal():
+    """A match plays on after a goal; its demonstration ends on the step that scored."""
+    options = {"scenario": "5_vs_5", "difficulty": 0.0, "max_steps": 400}
+    env = marlax.make("football-v0", **options)
+    recorded = demos.record(env, demos.script_actor(env), 4, jax.random.PRNGKey(0), "football-v0", options)
+    scored = recorded.final_distance == 0
+    assert scored.any()
+    for e in np.flatnonzero(scored):
+        end = int(recorded.length[e])
+        assert end < 400 and recorded.rewards[e, end - 1, 0] == 1.0  # the scoring reward of the goal
+        assert (recorded.rewards[e, end:] == 0).all() and (recorded.distance[e, :end] > 0).all()

@@ -89,6 +89,7 @@ def test_a_close_shot_into_an_empty_goal_scores():
                 break
         assert bool(terminated) and int(info["end_cause"]) == C.SCORED, (seed, t)
         assert float(reward[0]) == 1.0 and float(info["goals_scored"]) == 1.0 and list(state.score) == [1, 0]
+        assert float(info["goal_score"]) == 1.0  # scored minus conceded: the BMRL paper's goal score
 
 
 def test_academy_ends_by_cause():
@@ -99,6 +100,7 @@ def test_academy_ends_by_cause():
 
     def end(state):
         _, new, reward, terminated, truncated, info = step(key, state, idle)
+        assert float(info["goal_score"]) == float(info["goals_scored"]) - float(info["goals_conceded"])
         return bool(terminated), bool(truncated), int(info["end_cause"]), float(reward[0])
 
     # Over the side line, far from every player.
