@@ -218,15 +218,7 @@ class Report:
             actions = "greedy" if mode == "greedy" else "sampled-action"
             what = f"{actions} evaluation return" if use_eval else "training episode return"
             name = f"curves-{slug(task)}.png"
-            figures.learning_curves(
-                self.directory.figures / name,
-                f"{title}: {what}",
-                curves,
-                self.palette,
-                ylabel=f"{what} (sum over agents)",
-                reference=float(np.mean(randoms)) if randoms else None,
-                reference_label="uniform random policy (final evaluation)",
-            )
+            self.curve_figure(name, f"{title}: {what}", curves, f"{what} (sum over agents)", randoms)
             caption = (
                 f"{what.capitalize()} against environment steps per seed, mean across seeds with ± 1 std "
                 "shaded; dashed: the uniform random policy."
@@ -236,6 +228,18 @@ class Report:
             out += [f"### {title}", f"![{title}: {what}](figures/{name})", caption]
             out += self.world_curves(task, title, found)
         return out
+
+    def curve_figure(self, name: str, title: str, curves: list, ylabel: str, randoms: list[float]) -> None:
+        """``figures/NAME``: curves against env steps, the random policy's mean dashed when known."""
+        figures.learning_curves(
+            self.directory.figures / name,
+            title,
+            curves,
+            self.palette,
+            ylabel=ylabel,
+            reference=float(np.mean(randoms)) if randoms else None,
+            reference_label="uniform random policy (final evaluation)",
+        )
 
     def world_curves(self, task: str, title: str, found: list[tuple[str, Any]]) -> list[str]:
         """``report.eval_curves``: each world metric of the task's evaluations against env steps."""
@@ -252,15 +256,7 @@ class Report:
             randoms = [v for _, run in found if math.isfinite(v := m.random_value(run, metric))]
             what = m.metric_title(metric, kinds).removeprefix("final ")
             name = f"curves-{slug(task)}-{slug(key)}.png"
-            figures.learning_curves(
-                self.directory.figures / name,
-                f"{title}: {what}",
-                curves,
-                self.palette,
-                ylabel=what,
-                reference=float(np.mean(randoms)) if randoms else None,
-                reference_label="uniform random policy (final evaluation)",
-            )
+            self.curve_figure(name, f"{title}: {what}", curves, what, randoms)
             caption = f"Evaluation {what} against env steps per seed, mean across seeds, ± 1 std shaded"
             caption += "; dashed: the uniform random policy." if randoms else "."
             out += [f"![{title}: {what}](figures/{name})", caption]
