@@ -19,9 +19,10 @@ only the standard library, so the suite checks the page without the bench extra
     python benchmarks/results_page.py --write       # write it
     python benchmarks/results_page.py --estimates   # write estimates.json from the studies, then the page
     python benchmarks/results_page.py --add DIR     # commit a finished study's report, then the page
+    python benchmarks/results_page.py --pack        # gzip the committed reports' CSVs over 64 KiB
 
 ``--add`` copies a study directory to ``docs/results/NAME-BUDGET/`` without its checkpoints and
-per-run plots, gzips every CSV over 1 MB (``metrics.csv.gz``, which the report reads in its
+per-run plots, gzips every CSV over 64 KiB (``metrics.csv.gz``, which the report reads in its
 place), writes the report again from the copy and refuses the copy unless it comes out as the
 study's own ``report.md``. Episodes the report animates come from the markdown the study's report
 stored beside their figures (:mod:`marlax.analysis.episodes`), so run ``marlax report DIR`` on
@@ -189,12 +190,27 @@ def render(folder: pathlib.Path = RESULTS) -> str:
     return "\n".join(lines) + "\n"
 
 
-PACK_BYTES = 2**20  # CSVs above this are kept gzipped
+PACK_BYTES = 2**16  # CSVs above this are kept gzipped (a study's metrics.csv files add up to megabytes)
+
+
+def pack(folder: pathlib.Path) -> int:
+    """Gzip every CSV under ``folder`` over :data:`PACK_BYTES` in place (``NAME.csv.gz``, which
+    reports read in its place); returns how many it packed."""
+    import gzip
+
+    packed = 0
+    for path in sorted(folder.rglob("*.csv")):
+        if path.stat().st_size > PACK_BYTES:
+            path.with_name(path.name + ".gz").write_bytes(
+                gzip.compress(path.read_bytes(), compresslevel=9, mtime=0)
+            )
+            path.unlink()
+            packed += 1
+    return packed
 
 
 def add(source: pathlib.Path) -> pathlib.Path:
     """Copy the finished study at ``source`` into ``docs/results/NAME-BUDGET/`` (module docstring)."""
-    import gzip
     import shutil
 
     from marlax.analysis import report
@@ -204,11 +220,7 @@ def add(source: pathlib.Path) -> pathlib.Path:
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(source, dest, ignore=shutil.ignore_patterns("checkpoints", "plots"))
-    for path in sorted(dest.rglob("*.csv")):
-        if path.stat().st_size > PACK_BYTES:
-            packed = path.with_name(path.name + ".gz")
-            packed.write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
-            path.unlink()
+    pack(dest)
     report.write(dest)
     if (dest / "report.md").read_text() != (source / "report.md").read_text():
         shutil.rmtree(dest)
@@ -227,7 +239,11 @@ def main(argv: list[str] | None = None) -> int:
         help="write estimates.json from the bundled studies, then the page",
     )
     group.add_argument("--add", nargs="+", type=pathlib.Path, metavar="DIR", help="commit study reports")
+    group.add_argument("--pack", action="store_true", help="gzip the committed reports' large CSVs")
     args = parser.parse_args(argv)
+    if args.pack:
+        print(f"packed {sum(pack(folder) for folder in sorted(RESULTS.glob('*/')))} CSV files")
+        return 0
     for source in args.add or []:
         print(f"added {add(source)}")
         args.write = True

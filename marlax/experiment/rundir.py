@@ -22,6 +22,7 @@ from typing import Any
 import yaml
 
 from marlax.errors import MarlaxError
+from marlax.fields import parse_yaml
 from marlax.files import atomic_write
 
 CONFIG = "config.yaml"
@@ -100,7 +101,7 @@ class RunDir:
     def config(self) -> dict[str, Any]:
         self.require_run()
         try:
-            data = yaml.safe_load((self.path / CONFIG).read_text())
+            data = parse_yaml((self.path / CONFIG).read_text())
         except yaml.YAMLError as err:
             where = getattr(err, "problem_mark", None)
             line = f" (line {where.line + 1})" if where is not None else ""
