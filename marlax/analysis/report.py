@@ -245,9 +245,12 @@ class Report:
         """``report.eval_curves``: each world metric of the task's evaluations against env steps."""
         from marlax.experiment.rundir import slug
 
+        wanted = self.record.get("report", {}).get("eval_curves", [])
+        if not wanted:
+            return []  # world_kinds imports the runs' world modules: not for reports without these
         out: list[str] = []
         kinds = m.world_kinds([run for _, run in found])
-        for metric in self.record.get("report", {}).get("eval_curves", []):
+        for metric in wanted:
             key = metric[6:]
             evals = [(meth, *m.eval_curve(run, key)) for meth, run in found]
             if not all(steps.size and np.isfinite(values).any() for _, steps, values in evals):
