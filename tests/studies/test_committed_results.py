@@ -6,7 +6,6 @@ their bytes may differ), and the folder stays small."""
 
 import pathlib
 import shutil
-from pathlib import Path
 
 import matplotlib.figure
 import pytest
@@ -28,7 +27,8 @@ def test_some_report_is_committed_and_the_folder_stays_small():
 @pytest.mark.parametrize("folder", COMMITTED, ids=[p.name for p in COMMITTED])
 def test_marlax_report_regenerates_the_committed_report(folder, tmp_path, monkeypatch):
     # The text is what is compared; figures are laid out but not rasterised (half the time).
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda self, path, *a, **k: Path(path).touch())
+    touch = lambda self, path, *a, **k: pathlib.Path(path).touch()  # noqa: E731
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", touch)
     monkeypatch.setattr(matplotlib.figure.Figure, "tight_layout", lambda self, *a, **k: None)
     copy = tmp_path / folder.name
     shutil.copytree(folder, copy)
