@@ -38,6 +38,7 @@ PACKAGES = (
     "numpy",
     "torch",
     "vmas",
+    "benchmarl",
     "jaxmarl",
     "mpe2",
     "pettingzoo",

@@ -36,6 +36,7 @@ SOURCES = (
     "train_throughput",
     "smax_ippo",
     "sac_throughput",
+    "offpolicy_throughput",
     "lbf_time_to_solve",
     "reference_eval",
     "networks",
@@ -524,6 +525,52 @@ def sac_section(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def offpolicy_section(data: dict[str, Any]) -> list[str]:
+    res = data["results"]
+    mine, theirs = res["marlax"], res.get("benchmarl")
+    rows = [
+        ["marlax", count(mine["frames_per_second"]), f"{mine['ms_per_gradient_step_incl_collection']:.2f}"]
+    ]
+    if theirs:
+        rows.append(
+            [
+                f"BenchMARL {version(data, 'benchmarl')} ({plural(theirs['torch_threads'], 'torch thread')})",
+                count(theirs["frames_per_second"]),
+                f"{theirs['ms_per_gradient_step_incl_collection']:.2f}",
+            ]
+        )
+    parts = data["breakdown_us_per_gradient_step"]
+    names = {
+        "sample": "replay sampling",
+        "targets": "+ soft targets",
+        "critic_grad": "+ critics' gradient",
+        "critic_adam": "+ critics' Adam step",
+        "actor": "+ actor's gradient and Adam step",
+        "gradient_step": "whole gradient step",
+    }
+    lines = [
+        f"**Off-policy: MASAC beside BenchMARL's**, `benchmarks/offpolicy_throughput.py`: {data['task']}; "
+        f"marlax's preset `{data['preset']}` on its simple_spread, BenchMARL's MASAC on VMAS's, one seed "
+        f"each, {plural(data['settings']['repeats'], 'timed iteration')} of 6,000 frames and 1,000 "
+        f"gradient steps, medians ({load_text(data)}):",
+        "",
+        *table(["", "frames/s", "ms per gradient step (collection included)"], ["l", "r", "r"], rows),
+        "",
+    ]
+    if theirs:
+        lines += [f"marlax trains {times(data['marlax_over_benchmarl'])} BenchMARL's frames per second.", ""]
+    lines += [
+        "marlax's gradient step in cumulative parts, each compiled alone in a scan of 1,000 steps "
+        "(so XLA schedules each its own way, and a part can time below the one before it), "
+        "microseconds per step (collection: "
+        f"{parts['collection_per_env_step']:.1f} us per env step):",
+        "",
+        *table(["part", "us"], ["l", "r"], [[names[k], count(parts[k])] for k in names if k in parts]),
+        "",
+    ]
+    return lines
+
+
 def reference_section(data: dict[str, Any]) -> list[str]:
     entries = data["results"]
     scale = {}
@@ -813,6 +860,7 @@ def render(results: dict[str, dict[str, Any]]) -> str:
     lines += train_section(results["train_throughput"])
     lines += smax_section(results["smax_ippo"])
     lines += sac_section(results["sac_throughput"])
+    lines += offpolicy_section(results["offpolicy_throughput"])
     lines += lbf_section(results["lbf_time_to_solve"])
     lines += reference_section(results["reference_eval"])
     lines += networks_section(results["networks"])

@@ -140,8 +140,11 @@ def run_once_options() -> dict[str, Any] | None:
 
 
 def chunk_options(config: cfg.Config) -> dict[str, Any] | None:
-    """The training chunk's compiler options: ``train.xla_options`` (None: the process's flags)."""
-    return dict(config.train.xla_options) or None
+    """The training chunk's compiler options (None: the process's flags): the learner's own
+    choice on the CPU backend (``algo.cpu_chunk_options``, e.g. the off-policy learners' kernels),
+    then ``train.xla_options``, which wins option by option."""
+    own = getattr(config.algo, "cpu_chunk_options", None) if backend.on_cpu() else None
+    return {**(own or {}), **config.train.xla_options} or None
 
 
 # The name of the vmap axis of seed slots (VecEnv agrees over it on whether to reset).

@@ -161,3 +161,44 @@ def test_sac_refuses_what_it_cannot_learn_from():
         config_of([*TINY, "algo.buffer_size=4"])
     with pytest.raises(MarlaxError, match="algo.tau must be in"):
         config_of([*TINY, "algo.tau=0"])
+
+
+def test_offpolicy_chunks_compile_without_ynnpack_and_match_the_ynnpack_build():
+    """The off-policy learners' chunk leaves YNNPACK out on the CPU (``algo.cpu_chunk_options``);
+    ``train.xla_options`` wins option by option, and the two builds agree to float rounding."""
+    from marlax.hostflags import LIBRARY_FUSION_FLAG
+
+    ynn = "LIBRARY_FUSION_TYPE_INDIVIDUAL_DOT"
+    overrides = [*CONTINUOUS, *TINY, "algo.critic=centralised"]
+    plain, with_ynn = (
+        config_of(overrides),
+        config_of([*overrides, f"train.xla_options={{{LIBRARY_FUSION_FLAG}: {ynn}}}"]),
+    )
+    assert runner.chunk_options(plain) == {LIBRARY_FUSION_FLAG: ""}
+    assert runner.chunk_options(with_ynn) == {LIBRARY_FUSION_FLAG: ynn}
+    assert runner.chunk_options(config_of(["algo.name=ppo"])) is None  # on-policy: the process's flags
+    outputs = []
+    for config in (plain, with_ynn):
+        compiled = runner.compile_learner(config)
+        state = compiled.start(runner.seed_keys(config))
+        for _ in range(2):  # the second chunk takes gradient steps (learning_starts = 16)
+            state, metrics = compiled.chunk(state, np.int32(config.chunk_updates))
+        outputs.append(jax.device_get((state.params, metrics)))
+    jax.tree_util.tree_map(
+        lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5), outputs[0], outputs[1]
+    )
+    assert float(np.abs(np.asarray(outputs[0][1]["critic_loss"])).sum()) > 0  # it did learn
+
+
+def test_masac_spread_is_benchmarls_off_policy_setting():
+    """The preset ``benchmarks/offpolicy_throughput.py`` times beside BenchMARL's MASAC: 6,000
+    frames from 10 worlds, then 1,000 gradient steps of 128 (6 env steps per gradient step)."""
+    from marlax.experiment import presets
+
+    config = cfg.from_dict(presets.load("masac_spread"))
+    algo = config.algo
+    assert (algo.name, algo.critic, config.sharing.scheme) == ("sac", "centralised", "full")
+    assert (algo.num_envs, algo.batch_steps, algo.gradient_steps, algo.batch_size) == (10, 6000, 1000, 128)
+    assert algo.buffer_size == 1_000_000 and algo.learning_starts == algo.batch_steps
+    assert list(config.network.actor_hidden) == list(config.network.critic_hidden) == [64, 64]
+    assert config.env.options == {"continuous_actions": True, "max_cycles": 100}
