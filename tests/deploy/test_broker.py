@@ -128,10 +128,15 @@ def test_robot_killed_mid_task_fails_at_the_deadline(rig, tmp_path):
     config = edit_fleet(config, config, broker={"task_timeout_s": 3.0})
     procs.robot(config, "robot0", duration=60.0)
     procs.broker(config, "--tasks", str(tasks_file(tmp_path, ("robot0", "outbound", 0))))
-    procs.wait_for("robot0", '"event": "agree"', 30)
+    # Kill the robot once the broker has logged its agree (the robot's own log of sending it can come
+    # first, and a kill then would lose the message in flight, leaving a task that was never agreed).
+    log = config.parent / "tasks.jsonl"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not any(r.get("performative") == "agree" for r in read_jsonl(log)):
+        time.sleep(0.02)
     procs.kill("robot0")
     assert procs.wait_exit("broker", 30) == 0, procs.output("broker")
-    records = read_jsonl(config.parent / "tasks.jsonl")
+    records = read_jsonl(log)
     agree = next(r for r in records if r.get("performative") == "agree")
     (outcome,) = outcomes(config.parent / "tasks.jsonl")["e0000-outbound-robot0"]
     assert outcome["status"] == "failed" and outcome["reason"] == "no inform or failure within 3 s of agree"
