@@ -17,6 +17,10 @@ one world, as BenchMARL counts it.
   iteration is timed between two ``on_batch_collected`` callbacks (train, then collect the next
   batch); the first is dropped.
 
+The two are timed one after the other in the same run, not alternated round by round as the
+other scripts do: a BenchMARL iteration takes about 30 s here, in a process of its own; the load
+averages before and after go into the JSON.
+
 Then the breakdown: marlax's gradient step cut into its parts, each compiled on its own in a
 ``lax.scan`` of ``--breakdown-steps`` steps and timed per step (a part includes the ones before
 it, so the differences are what each adds): replay sampling, the soft targets (the actor on the
