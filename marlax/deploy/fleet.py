@@ -20,7 +20,7 @@ import os
 import re
 import secrets
 import socket
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -501,9 +501,31 @@ def _check_ports(fleet: Fleet) -> None:
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     """A port on 127.0.0.1 the OS reports free (``kind``: UDP by default, or ``socket.SOCK_STREAM``)."""
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+    return free_ports([kind])[0]
+
+
+def free_ports(kinds: Sequence[int], avoid: Collection[int] = ()) -> list[int]:
+    """Distinct free ports on 127.0.0.1, one per socket kind in ``kinds``, none in ``avoid``.
+
+    The sockets stay bound until every port is drawn, so the OS cannot hand one number out twice;
+    a UDP and a TCP socket may still get the same number, which is drawn again (a fleet's entries
+    must not share a port whatever their protocol)."""
+    sockets: list[socket.socket] = []
+    ports: list[int] = []
+    try:
+        for kind in kinds:
+            while True:
+                sock = socket.socket(socket.AF_INET, kind)
+                sockets.append(sock)
+                sock.bind(("127.0.0.1", 0))
+                port = sock.getsockname()[1]
+                if port not in ports and port not in avoid:
+                    break
+            ports.append(port)
+        return ports
+    finally:
+        for sock in sockets:
+            sock.close()
 
 
 def write_demo_fleet(
@@ -536,16 +558,21 @@ def write_demo_fleet(
         ("robot1.password", 16),
     ):
         _write_private(folder / name, secrets.token_hex(size) + "\n")
-    tracker_ports = tracker_ports or (free_port(), free_port())
+    # Five ports drawn at once (four UDP, then XMPP's TCP), none equal to another or to a given one.
+    given = [p for p in (command_port, camera_port, xmpp_port, *(tracker_ports or ())) if p]
+    drawn = free_ports([socket.SOCK_DGRAM] * 4 + [socket.SOCK_STREAM], avoid=given)
+    tracker_ports = tracker_ports or (drawn[0], drawn[1])
+    command_port, camera_port = command_port or drawn[2], camera_port or drawn[3]
+    xmpp_port = xmpp_port or drawn[4]
     config = {
         "key": {"file": "fleet.key"},
         "arena": {
             "host": "127.0.0.1",
-            "command_port": command_port or free_port(),
+            "command_port": command_port,
             "trajectory_log": "arena.jsonl",
             **(arena or {}),
         },
-        "tracker": {"host": "127.0.0.1", "camera_port": camera_port or free_port(), **(tracker or {})},
+        "tracker": {"host": "127.0.0.1", "camera_port": camera_port, **(tracker or {})},
         "robots": [
             {
                 "name": f"robot{i}",
@@ -561,7 +588,7 @@ def write_demo_fleet(
         "safety": {"stale_ms": 200.0, "control_hz": 10.0, **(safety or {})},
         "xmpp": {
             "host": "127.0.0.1",
-            "port": xmpp_port or free_port(socket.SOCK_STREAM),
+            "port": xmpp_port,
             "domain": "localhost",
             "ca_file": None,
         },

@@ -157,3 +157,11 @@ def test_a_part_given_a_bad_fleet_file_prints_one_line_and_exits_2(demo: Path):
         )
         assert done.returncode == 2, done.stderr
         assert done.stderr == "error: fleet.yaml: tracker.rate_hz: must be > 0 and <= 1000, got -1\n"
+
+
+def test_free_ports_are_distinct_across_socket_kinds_and_avoid_the_given_ones():
+    import socket
+
+    taken = fleet.free_port()
+    ports = fleet.free_ports([socket.SOCK_DGRAM] * 4 + [socket.SOCK_STREAM] * 4, avoid=[taken])
+    assert len(set(ports)) == 8 and taken not in ports
