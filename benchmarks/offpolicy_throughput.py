@@ -45,9 +45,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 PRESET = "masac_spread"
-FRAMES_PER_ITER = 6000
-GRADIENT_STEPS_PER_ITER = 1000
 HIDDEN = [64, 64]
+COLLECT_STEPS = 6  # steps per world in one timed piece of the collection breakdown
 
 
 def stamp_callback(base: type) -> type:
@@ -139,6 +138,7 @@ def benchmarl(iters: int, threads: int) -> dict:
 
 
 def marlax_learner():
+    """The preset's config for one seed and its compiled learner."""
     from marlax.experiment import config as cfg
     from marlax.experiment import presets, runner
 
@@ -259,11 +259,11 @@ def breakdown(config, compiled, steps: int, repeats: int) -> dict:
             common.timed(lambda fn=fn: jax.block_until_ready(fn(carry, buffer, keys))) for _ in range(repeats)
         ]
         out[name] = round(1e6 * common.median(times) / steps, 1)
-    env_steps = 6 * learner.algo.num_envs
+    env_steps = COLLECT_STEPS * learner.algo.num_envs
 
     def collect_body(c, key):
         act = lambda k, o, m: learner._act(state.params["actor"], k, o, m)  # noqa: E731
-        obs, env_state, _, stats = collect(learner.vec, act, *c, key, 6, True)
+        obs, env_state, _, stats = collect(learner.vec, act, *c, key, COLLECT_STEPS, True)
         return (obs, env_state), stats.reward
 
     fn = jax.jit(lambda c, k: jax.lax.scan(collect_body, c, k), compiler_options=options)

@@ -8,6 +8,7 @@ messages through the XMPP server, the task log on disk, processes killed and res
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -123,6 +124,17 @@ def test_no_reply_by_the_deadline_is_retried_then_failed(rig, tmp_path):
     assert outcome["status"] == "failed" and outcome["reason"] == "no agree or refuse after 3 request(s)"
 
 
+def wait_for_agrees(log: Path, task: str, count: int, timeout_s: float) -> None:
+    """Wait until the broker's task log holds ``count`` agrees of tasks whose id contains ``task``
+    (or ``timeout_s`` passes: the test's own assertions then say what is missing)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        agreed = [r for r in read_jsonl(log) if r.get("performative") == "agree" and task in r["task_id"]]
+        if len(agreed) >= count:
+            return
+        time.sleep(0.02)
+
+
 def test_robot_killed_mid_task_fails_at_the_deadline(rig, tmp_path):
     config, _, procs = rig
     config = edit_fleet(config, config, broker={"task_timeout_s": 3.0})
@@ -131,9 +143,7 @@ def test_robot_killed_mid_task_fails_at_the_deadline(rig, tmp_path):
     # Kill the robot once the broker has logged its agree (the robot's own log of sending it can come
     # first, and a kill then would lose the message in flight, leaving a task that was never agreed).
     log = config.parent / "tasks.jsonl"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not any(r.get("performative") == "agree" for r in read_jsonl(log)):
-        time.sleep(0.02)
+    wait_for_agrees(log, "e0000-outbound", 1, 30)
     procs.kill("robot0")
     assert procs.wait_exit("broker", 30) == 0, procs.output("broker")
     records = read_jsonl(log)
@@ -150,14 +160,7 @@ def test_broker_killed_and_restarted_ends_every_task_once(rig):
     log = config.parent / "tasks.jsonl"
     procs.broker(config, "--episodes", "2")
     # Kill the broker while tasks are under way: after the second phase's agrees, before its outcomes.
-    deadline = time.monotonic() + 40
-    while time.monotonic() < deadline:
-        agreed = [
-            r for r in read_jsonl(log) if r.get("performative") == "agree" and "e0000-return" in r["task_id"]
-        ]
-        if len(agreed) == 2:
-            break
-        time.sleep(0.02)
+    wait_for_agrees(log, "e0000-return", 2, 40)
     procs.kill("broker")
     open_now = [t for t, ends in outcomes(log).items() if not ends]
     assert any("e0000-return" in t for t in open_now), open_now  # killed with tasks open
