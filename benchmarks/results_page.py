@@ -19,11 +19,12 @@ only the standard library, so the suite checks the page without the bench extra
     python benchmarks/results_page.py --write       # write it
     python benchmarks/results_page.py --estimates   # write estimates.json from the studies, then the page
     python benchmarks/results_page.py --add DIR     # commit a finished study's report, then the page
-    python benchmarks/results_page.py --pack        # gzip the committed reports' CSVs over 64 KiB
+    python benchmarks/results_page.py --pack        # gzip the committed reports' large CSVs
 
 ``--add`` copies a study directory to ``docs/results/NAME-BUDGET/`` without its checkpoints and
 per-run plots, gzips every CSV over 64 KiB (``metrics.csv.gz``, which the report reads in its
-place), writes the report again from the copy and refuses the copy unless it comes out as the
+place) with its float32 values at float32's shortest digits (exact once read back as float32,
+half the bytes), writes the report again from the copy and refuses the copy unless it comes out as the
 study's own ``report.md``. Episodes the report animates come from the markdown the study's report
 stored beside their figures (:mod:`marlax.analysis.episodes`), so run ``marlax report DIR`` on
 the study, checkpoints and all, once before adding it.
@@ -193,19 +194,65 @@ def render(folder: pathlib.Path = RESULTS) -> str:
 PACK_BYTES = 2**16  # CSVs above this are kept gzipped (a study's metrics.csv files add up to megabytes)
 
 
+def float32_text(text: str) -> str:
+    """The CSV ``text`` with every number that is exactly a float32 (what training computes in)
+    written as float32's shortest round-trip digits, e.g. ``6.018298`` for ``6.018298149108887``:
+    read back as float32 it is the same number, so nothing is lost at the precision the values
+    have, in half the digits (a report checks its tables against the copy: :func:`add`). Integers
+    and any other cell are kept."""
+    import csv
+    import io
+
+    import numpy as np
+
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    for row in csv.reader(io.StringIO(text)):
+        cells = []
+        for cell in row:
+            try:
+                int(cell)
+            except ValueError:
+                pass
+            else:  # an integer (seed, update, env steps) stays one
+                cells.append(cell)
+                continue
+            try:
+                value = float(cell)
+            except ValueError:
+                cells.append(cell)
+                continue
+            single = np.float32(value)
+            short = str(single)
+            exact = np.isfinite(value) and float(single) == value
+            if exact and np.float32(short) == single and len(short) < len(cell):
+                cell = short
+            cells.append(cell)
+        writer.writerow(cells)
+    return out.getvalue()
+
+
 def pack(folder: pathlib.Path) -> int:
     """Gzip every CSV under ``folder`` over :data:`PACK_BYTES` in place (``NAME.csv.gz``, which
-    reports read in its place); returns how many it packed."""
+    reports read in its place), its float32 values at float32's digits (:func:`float32_text`);
+    a ``NAME.csv.gz`` already there is rewritten the same way. Returns how many it packed."""
     import gzip
 
     packed = 0
-    for path in sorted(folder.rglob("*.csv")):
-        if path.stat().st_size > PACK_BYTES:
-            path.with_name(path.name + ".gz").write_bytes(
-                gzip.compress(path.read_bytes(), compresslevel=9, mtime=0)
-            )
-            path.unlink()
+    for path in sorted([*folder.rglob("*.csv"), *folder.rglob("*.csv.gz")]):
+        if path.suffix == ".gz":
+            text = gzip.decompress(path.read_bytes()).decode()
+        elif path.stat().st_size > PACK_BYTES:
+            text = path.read_text()
+        else:
+            continue
+        target = path if path.suffix == ".gz" else path.with_name(path.name + ".gz")
+        data = gzip.compress(float32_text(text).encode(), compresslevel=9, mtime=0)
+        if not target.is_file() or target.read_bytes() != data:
+            target.write_bytes(data)
             packed += 1
+        if path != target:
+            path.unlink()
     return packed
 
 

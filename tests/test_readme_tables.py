@@ -186,3 +186,22 @@ def test_results_page_lists_each_claim_with_its_basis(tmp_path):
     )
     assert row in text.splitlines()
     assert "No report committed yet: `marlax reproduce seps --quick`" in text
+
+
+def test_packed_csvs_keep_float32_values_and_everything_else(tmp_path):
+    import gzip
+
+    import numpy as np
+
+    page = load("results_page")
+    single = float(np.float32(6.0182981))
+    rows = f"seed,env_steps,reward,mean,label\n0,40,{single!r},0.1,nan\n1,1000000,-1.25,{single!r},a b\n"
+    packed = page.float32_text(rows).splitlines()
+    assert packed[1] == "0,40,6.018298,0.1,nan"  # 0.1 is not a float32 value: kept as it is
+    assert packed[2] == "1,1000000,-1.25,6.018298,a b"
+    assert np.float32(float(packed[1].split(",")[2])) == np.float32(single)
+    (tmp_path / "metrics.csv").write_text(rows * 2000)
+    assert page.pack(tmp_path) == 1 and not (tmp_path / "metrics.csv").exists()
+    written = gzip.decompress((tmp_path / "metrics.csv.gz").read_bytes()).decode()
+    assert written == page.float32_text(rows * 2000)
+    assert page.pack(tmp_path) == 0  # packing again changes nothing
