@@ -99,7 +99,7 @@ def main() -> None:
     load_start, ticks_start = common.load_average(), common.cpu_ticks()
 
     config, preset = runner.resolve(args.preset, args.set, seeds=args.seeds)
-    compiled = runner.compile_learner(config, args.chunk_updates or None)
+    compiled = runner.build_compiled(config, args.chunk_updates or None)
     learner = compiled.learner
     chunk = learner.chunk_updates
     keys = runner.seed_keys(config, slots=compiled.slots)  # one key per seed slot (runner.seed_slots)

@@ -143,7 +143,7 @@ def marlax_learner():
     from marlax.experiment import presets, runner
 
     config = cfg.from_dict(cfg.merge(presets.load(PRESET), {"train": {"seeds": 1}}))  # BenchMARL: one
-    return config, runner.compile_learner(config)
+    return config, runner.build_compiled(config)
 
 
 def marlax_run(config, compiled, repeats: int) -> dict:

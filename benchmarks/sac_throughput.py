@@ -62,7 +62,7 @@ def contender(name: str, steps: int):
     from marlax.experiment import runner
 
     config = config_for(name, steps)
-    compiled = runner.compile_learner(config)
+    compiled = runner.build_compiled(config)
     keys = runner.seed_keys(config)
     start = time.perf_counter()
     state = compiled.start(keys)

@@ -7,7 +7,7 @@ steps per timed call (``--updates`` x ``--num-envs`` x ``--num-steps``):
 
 * ``marlax_ippo``: marlax's PPO with independent critics and full sharing (IPPO) training on
   ``jaxmarl/SMAX-<map>`` as ``marlax train`` builds it (``runner.resolve`` ->
-  ``runner.compile_learner``; one compiled chunk of ``--updates`` updates per call, 4
+  ``runner.build_compiled``; one compiled chunk of ``--updates`` updates per call, 4
   epochs x 4 minibatches per update, 64x64 tanh networks): rollouts, action masks, GAE and
   the gradient steps, the whole of training;
 * ``jaxmarl_loop``: JaxMARL's own ``HeuristicEnemySMAX.step`` (its auto-reset included) under
@@ -50,7 +50,7 @@ def marlax_ippo(map_name: str, num_envs: int, num_steps: int, updates: int):
         f"train.total_steps={num_envs * num_steps * updates}",
     ]
     config, _ = runner.resolve(None, overrides, seeds=1)
-    compiled = runner.compile_learner(config, chunk_updates=updates)
+    compiled = runner.build_compiled(config, chunk_updates=updates)
     state = jax.block_until_ready(compiled.start(runner.seed_keys(config, slots=compiled.slots)))
     start = time.perf_counter()
     fn = compiled.chunk.lower(state, np.int32(updates)).compile()

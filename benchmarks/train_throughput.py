@@ -7,7 +7,7 @@ shared by the agents, lr 2.5e-4 annealed, gamma 0.99, GAE lambda 0.95, clip
 0.2, entropy 0.01, value 0.5, gradient norm 0.5, 1M env steps per seed):
 
 * ``marlax``: the preset ``ippo_spread`` built through the library API as
-  ``marlax train`` builds it (``runner.resolve`` -> ``runner.compile_learner``
+  ``marlax train`` builds it (``runner.resolve`` -> ``runner.build_compiled``
   -> ``init`` and the chunk loop), for each seed count in ``--seeds`` (1 by
   default) on ``--devices`` XLA host devices (1 by default), with the XLA
   flags ``marlax train`` sets (``marlax.hostflags``);
@@ -101,7 +101,7 @@ class Marlax:
         self.args, self.seeds = args, seeds
         overrides = [f"train.total_steps={args.total_steps}", *args.set]
         self.config, self.preset = runner.resolve(args.preset, overrides, seeds=seeds)
-        self.compiled = runner.compile_learner(self.config)
+        self.compiled = runner.build_compiled(self.config)
         self.keys = runner.seed_keys(self.config, slots=self.compiled.slots)  # one key per seed slot
         start = time.perf_counter()
         self.state = jax.block_until_ready(self.compiled.start(self.keys))

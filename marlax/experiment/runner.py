@@ -15,8 +15,11 @@ edit of this module.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import json
 import math
+import os
 import time
 import weakref
 from collections.abc import Callable
@@ -167,7 +170,64 @@ def data_shards(config: cfg.Config) -> int:
     return count if count > 1 and config.train.seeds % count and fits else 1
 
 
+# The learners this process built most recently, by everything that makes their programs: training a
+# config again in the same process (a study's repeated config, a run stopped and resumed, an
+# evaluation after training) reuses the jitted functions, whose traced and compiled programs JAX
+# keeps, instead of tracing and lowering every program again (about 6 s for a tiny config on 2
+# cores, even when the executables come from the compilation cache).
+_LEARNERS: collections.OrderedDict[str, Compiled] = collections.OrderedDict()
+LEARNERS_KEPT = 4
+
+
 def compile_learner(
+    config: cfg.Config, chunk_updates: int | None = None, groups: tuple[int, ...] | None = None
+) -> Compiled:
+    """:func:`build_compiled`, reusing the one this process last built for the same config, chunk
+    length and groups (:data:`LEARNERS_KEPT` of them are kept). A file the config names (a
+    curriculum's demonstrations) is part of the key by its size and modification time, so a file
+    written again between two trainings builds the learner again."""
+    key = learner_key(config, chunk_updates, groups)
+    if key in _LEARNERS:
+        _LEARNERS.move_to_end(key)
+        return _LEARNERS[key]
+    compiled = build_compiled(config, chunk_updates, groups)
+    _LEARNERS[key] = compiled
+    while len(_LEARNERS) > LEARNERS_KEPT:
+        _LEARNERS.popitem(last=False)
+    return compiled
+
+
+def learner_key(
+    config: cfg.Config, chunk_updates: int | None = None, groups: tuple[int, ...] | None = None
+) -> str:
+    """What makes :func:`build_compiled`'s programs: the config, chunk length and groups, the files
+    the config names (size and modification time) and this process's devices."""
+    settings = cfg.to_dict(config)
+    files = [[v, *_stamp(v)] for v in _strings(settings) if os.path.isfile(v)]
+    return json.dumps(
+        [settings, chunk_updates, groups, files, [str(d) for d in jax.devices()]],
+        sort_keys=True,
+        default=str,
+    )
+
+
+def _strings(tree: Any) -> list[str]:
+    """Every string in a nest of dicts, lists and tuples."""
+    if isinstance(tree, str):
+        return [tree]
+    if isinstance(tree, dict):
+        tree = list(tree.values())
+    if isinstance(tree, (list, tuple)):
+        return [s for item in tree for s in _strings(item)]
+    return []
+
+
+def _stamp(path: str) -> tuple[int, int]:
+    info = os.stat(path)
+    return info.st_size, info.st_mtime_ns
+
+
+def build_compiled(
     config: cfg.Config, chunk_updates: int | None = None, groups: tuple[int, ...] | None = None
 ) -> Compiled:
     """Build and ``jit`` the seed-vmapped learner, placed over the host devices.

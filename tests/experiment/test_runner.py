@@ -1,3 +1,5 @@
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -124,20 +126,32 @@ runner.train(config, RunDir(out + "/part"), preset, **quiet)
 """
 
 
-@pytest.fixture(scope="module")
-def two_devices(tmp_path_factory):
-    """The runs of :data:`TWO_DEVICES`, trained in one process with 2 host devices: the two tests
-    below read them (one subprocess pays JAX's start-up once, not once per test)."""
+@pytest.fixture(scope="session")
+def two_devices(tmp_path_factory, request):
+    """The runs of :data:`TWO_DEVICES`, trained in one process with 2 host devices: the tests
+    below read them (one subprocess pays JAX's start-up once, not once per test), and pytest-xdist
+    workers share them through a lock, so they are trained once however the tests are spread."""
     import os
     import pathlib
+    import shutil
     import subprocess
     import sys
 
-    out = tmp_path_factory.mktemp("two_devices")
+    from filelock import FileLock
+
+    shared = hasattr(request.config, "workerinput")
+    base = tmp_path_factory.getbasetemp()
+    root_tmp = base.parent if shared else base
+    out = root_tmp / "two-devices"
     root = pathlib.Path(__file__).parents[2]
-    env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
-    args = [sys.executable, "-c", TWO_DEVICES, str(out)]
-    subprocess.run(args, check=True, env=env, cwd=root, timeout=600)
+    with FileLock(str(root_tmp / "two-devices.lock")):
+        if not (out / "done").is_file():
+            shutil.rmtree(out, ignore_errors=True)  # what a failed attempt left
+            out.mkdir()
+            env = {**os.environ, "XLA_FLAGS": with_devices(2), "PYTHONPATH": str(root)}
+            args = [sys.executable, "-c", TWO_DEVICES, str(out)]
+            subprocess.run(args, check=True, env=env, cwd=root, timeout=600)
+            (out / "done").write_text("")
     return out
 
 
@@ -288,3 +302,22 @@ def test_tensorboard_logs_seed_means_and_a_resumed_run_purges_what_followed_its_
     evals = {(e[1], e[2]) for e in events if e[1] and e[1].startswith("eval/")}
     assert {("eval/sample/return_mean", 128), ("eval/sample/return_mean", 256)} <= evals
     assert ("eval/random/return_mean", 384) in evals  # the final evaluation
+
+
+def test_a_config_built_again_in_the_process_reuses_its_learner(tmp_path):
+    """Building only wraps functions in ``jax.jit`` (nothing traces), so this test is cheap; a file
+    the config names is part of the key, so rewriting it builds again."""
+    config, _ = runner.resolve(None, TINY, seeds=2)
+    first = runner.compile_learner(config)
+    assert runner.compile_learner(runner.resolve(None, TINY, seeds=2)[0]) is first
+    assert runner.compile_learner(config, chunk_updates=1) is not first
+    other, _ = runner.resolve(None, [*TINY, "train.seed=7"], seeds=2)
+    assert runner.compile_learner(other) is not first
+    assert runner.build_compiled(config) is not first  # always a fresh build
+    demos = tmp_path / "demos.npz"
+    demos.write_text("a")
+    named = dataclasses.replace(config, curriculum=dataclasses.replace(config.curriculum, demos=str(demos)))
+    key = runner.learner_key(named)
+    assert runner.learner_key(named) == key != runner.learner_key(config)
+    demos.write_text("bb")
+    assert runner.learner_key(named) != key

@@ -191,22 +191,27 @@ def test_reopening_with_other_report_options_keeps_the_runs_and_takes_the_new_op
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # Ray starts its processes from this one
 def test_ray_executor_matches_the_local_executor(local_study, tmp_path):
+    """Two of the tiny study's runs (a budget that trains only those), one per Ray worker, give the
+    local executor's files for them."""
     ray = require("ray")  # the test extra installs ray
     from marlax.studies.ray_executor import RayExecutor
 
     reference = local_study
+    pair = [LABELS[0], LABELS[3]]
+    study = tiny_study(budgets={"quick": {"only": pair}, "full": {}})
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         executor = RayExecutor(cpus_per_run=1, devices_per_run=len(jax.devices()))
-        result = run_tiny(tmp_path / "ray", executor)
+        opened = studies.open_study(study, str(tmp_path / "ray"), "quick")
+        result = studies.run(opened, executor, **QUIET)
     finally:
         ray.shutdown()
-    assert result.finished == LABELS, result.failed
-    for label in LABELS:
+    assert result.finished == pair, result.failed
+    for label in pair:
         for name in ("metrics.csv", "eval.csv"):
             ours = (tmp_path / "ray" / "runs" / label / name).read_text()
             assert ours == (reference / "runs" / label / name).read_text(), (label, name)
-    assert (
-        json.loads((tmp_path / "ray" / "study.json").read_text())["jobs"]
-        == json.loads((reference / "study.json").read_text())["jobs"]
-    )
+    jobs = json.loads((reference / "study.json").read_text())["jobs"]
+    assert json.loads((tmp_path / "ray" / "study.json").read_text())["jobs"] == [
+        job for job in jobs if job["label"] in pair
+    ]

@@ -16,8 +16,9 @@ LABELS = [
 ]
 
 
-def tiny_study(runs: list | None = None) -> spec.Study:
-    """The tiny study: IPPO on simple_spread, 2 seeds per run, 2 periodic evaluations."""
+def tiny_study(runs: list | None = None, budgets: dict | None = None) -> spec.Study:
+    """The tiny study: IPPO on simple_spread, 2 seeds per run, 2 periodic evaluations; ``budgets``
+    (name -> budget: a quick and a full one) in place of the study's own one."""
     data = {
         "seeds": 2,
         "tasks": {"spread": {"title": "simple_spread (tiny)"}},
@@ -36,4 +37,6 @@ def tiny_study(runs: list | None = None) -> spec.Study:
         ],
         "evaluation": {"periodic": 2},
     }
+    if budgets:
+        data["budgets"] = budgets
     return spec.from_dict(data, "tiny", "a tiny study")
