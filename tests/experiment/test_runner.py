@@ -1,3 +1,4 @@
+import collections
 import dataclasses
 
 import jax.numpy as jnp
@@ -20,8 +21,7 @@ def train(tmp_path, name, overrides=(), **kwargs):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    """One finished :data:`TINY` run of 2 seeds, shared by the tests that only read it (each
-    ``runner.train`` call traces and loads its programs again, even from the compilation cache)."""
+    """One finished :data:`TINY` run of 2 seeds, shared by the tests that only read it."""
     return train(tmp_path_factory.mktemp("tiny"), "run")
 
 
@@ -74,6 +74,9 @@ def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypa
         return state, metrics
 
     monkeypatch.setattr(ActorCritic, "update", poisoned)
+    # A learner of this config built before the patch would not see it, and one built under it
+    # must not outlive the test: the process's kept learners are this test's own.
+    monkeypatch.setattr(runner, "_LEARNERS", collections.OrderedDict())
     config, preset = runner.resolve(None, TINY, seeds=2)
     run = RunDir(tmp_path / "nan")
     with pytest.raises(runner.TrainingDiverged, match="policy_loss became non-finite at update 3"):
