@@ -55,6 +55,11 @@ class TrainConfig:
     chunk_updates: int = doc(
         0, "updates per compiled chunk between logs and checkpoints (0: about 20 chunks)"
     )
+    log_every: int = doc(
+        1,
+        "one metrics.csv row per N updates and one at each chunk end: means over the rows' updates, "
+        "episode_return over the episodes that ended in them, episodes summed (1: every update)",
+    )
     eval_episodes: int = doc(64, "episodes per seed in the final evaluation")
     eval_greedy: bool = doc(False, "evaluate the most likely action instead of sampling")
     eval_every: int = doc(
@@ -93,6 +98,7 @@ class TrainConfig:
         check(self.seeds >= 1, f"train.seeds must be >= 1, got {self.seeds}")
         check(self.seed >= 0, f"train.seed must be >= 0, got {self.seed}")
         check(self.chunk_updates >= 0, f"train.chunk_updates must be >= 0, got {self.chunk_updates}")
+        check(self.log_every >= 1, f"train.log_every must be >= 1, got {self.log_every}")
         check(self.eval_episodes >= 1, f"train.eval_episodes must be >= 1, got {self.eval_episodes}")
         check(self.eval_every >= 0, f"train.eval_every must be >= 0, got {self.eval_every}")
         for name, value in self.xla_options.items():

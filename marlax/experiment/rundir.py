@@ -1,8 +1,8 @@
 """The run directory: what a run leaves on disk, written atomically.
 
 Layout: ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per
-seed and update), ``eval.csv`` (one row per seed and evaluation mode),
-``checkpoints/`` (orbax, the last two kept), ``plots/``, ``videos/`` and
+seed and update, or per block of ``train.log_every`` updates), ``eval.csv`` (one
+row per seed and evaluation mode), ``checkpoints/`` (orbax, the last two kept), ``plots/``, ``videos/`` and
 ``summary.json``. Every file is written to a temporary name in the same folder
 and renamed into place, so an interrupted write never leaves half a file.
 """

@@ -368,16 +368,39 @@ def real_seeds(config: cfg.Config, tree: Any) -> Any:
 def metric_rows(
     config: cfg.Config, metrics: dict[str, np.ndarray], first_update: int
 ) -> list[dict[str, Any]]:
-    """One row per seed and update from chunk metrics ``{name: [S, U]}``."""
-    rows = []
+    """Rows per seed from chunk metrics ``{name: [S, U]}``: one per update, or with
+    ``train.log_every=N`` one per block of updates that ends at a multiple of N or at the chunk's
+    end (:func:`block_means`), so a resumed run writes the rows an uninterrupted one does."""
+    every = config.train.log_every
     num_seeds, num_updates = metrics["env_steps"].shape
+    ends = [u for u in range(num_updates) if (first_update + u + 1) % every == 0 or u == num_updates - 1]
+    rows = []
     for s in range(num_seeds):
-        for u in range(num_updates):
-            row: dict[str, Any] = {"seed": config.train.seed + s, "update": first_update + u + 1}
-            row.update({k: v[s, u].item() for k, v in metrics.items()})
+        start = 0
+        for end in ends:
+            block = {k: v[s, start : end + 1] for k, v in metrics.items()}
+            row: dict[str, Any] = {"seed": config.train.seed + s, "update": first_update + end + 1}
+            row.update(block_means(block) if every > 1 else {k: v[0].item() for k, v in block.items()})
             row["env_steps"] = int(row["env_steps"])
             rows.append(row)
+            start = end + 1
     return rows
+
+
+def block_means(block: dict[str, np.ndarray]) -> dict[str, float]:
+    """One row for a block of updates ``{name: [B]}``: the last ``env_steps``, ``episodes`` summed,
+    ``episode_return`` over the episodes that ended in the block (NaN if none), every other
+    metric its mean over the block's updates."""
+    row = {k: float(np.mean(v)) for k, v in block.items()}
+    row["env_steps"] = block["env_steps"][-1].item()
+    if "episodes" in block:
+        episodes = block["episodes"].astype(np.float64)
+        row["episodes"] = float(episodes.sum())
+        if "episode_return" in block:
+            returns = np.where(episodes > 0, block["episode_return"], 0.0)
+            ended = episodes.sum()
+            row["episode_return"] = float((returns * episodes).sum() / ended) if ended else math.nan
+    return row
 
 
 def check_finite(

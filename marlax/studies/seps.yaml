@@ -112,6 +112,9 @@ budgets:
       BPS (1), BPS-h (1) and C-RWARE 9 agents 3 colours, all four methods, 1M environment steps per
       seed, and LBF at 500k, 3 seeds; about two hours on a 2-core CPU
     seeds: 3
+    # One metrics row per 10 updates: 25,000 rows per seed would make the committed report's
+    # metrics about 30 MB.
+    overrides: [train.log_every=10]
     only: [bps1, bpsh1, crware9-nops, crware9-fups, crware9-fupsplusid, crware9-seps, lbf]
     tasks:
       bps1: [train.total_updates=25000]

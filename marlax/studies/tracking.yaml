@@ -82,7 +82,9 @@ budgets:
       every run at 400k environment steps per seed, the cooperative PPO runs at the paper's 1M, 3
       seeds; about two hours on a 2-core CPU
     seeds: 3
-    overrides: [train.total_steps=400000]
+    # One metrics row per 25 updates: SAC's 50,000 updates per seed would make the committed
+    # report's metrics about 40 MB.
+    overrides: [train.total_steps=400000, train.log_every=25]
     tasks:
       coop-ppo: [train.total_steps=1000000]
     evaluation: {episodes: 20, periodic: 10}

@@ -324,3 +324,24 @@ def test_a_config_built_again_in_the_process_reuses_its_learner(tmp_path):
     assert runner.learner_key(named) == key != runner.learner_key(config)
     demos.write_text("bb")
     assert runner.learner_key(named) != key
+
+
+def test_log_every_writes_block_rows_that_end_at_multiples_and_chunk_ends():
+    config, _ = runner.resolve(None, [*TINY, "train.log_every=3"], seeds=1)
+    metrics = {  # one seed, a chunk of updates 5-9
+        "env_steps": np.array([[50, 60, 70, 80, 90]]),
+        "episodes": np.array([[0.0, 2.0, 1.0, 0.0, 3.0]]),
+        "episode_return": np.array([[np.nan, 4.0, 1.0, np.nan, 2.0]]),
+        "policy_loss": np.array([[1.0, 2.0, 3.0, 4.0, 5.0]]),
+    }
+    first, second = runner.metric_rows(config, metrics, 4)
+    assert (first["update"], first["env_steps"], first["episodes"]) == (6, 60, 2.0)
+    assert first["episode_return"] == 4.0 and first["policy_loss"] == 1.5
+    assert (second["update"], second["env_steps"], second["episodes"]) == (9, 90, 4.0)
+    assert second["episode_return"] == (1.0 + 3 * 2.0) / 4 and second["policy_loss"] == 4.0
+    none_ended = {k: v[:, :1] for k, v in metrics.items()}
+    (only,) = runner.metric_rows(config, none_ended, 4)  # the chunk's end closes the block
+    assert only["update"] == 5 and np.isnan(only["episode_return"])
+    every, _ = runner.resolve(None, TINY, seeds=1)
+    rows = runner.metric_rows(every, metrics, 4)
+    assert [r["update"] for r in rows] == [5, 6, 7, 8, 9] and rows[2]["policy_loss"] == 3.0
