@@ -140,14 +140,10 @@ def two_devices(tmp_path_factory, request):
     import subprocess
     import sys
 
-    from filelock import FileLock
+    from tests.session_dir import session_dir
 
-    shared = hasattr(request.config, "workerinput")
-    base = tmp_path_factory.getbasetemp()
-    root_tmp = base.parent if shared else base
-    out = root_tmp / "two-devices"
     root = pathlib.Path(__file__).parents[2]
-    with FileLock(str(root_tmp / "two-devices.lock")):
+    with session_dir(tmp_path_factory, request, "two-devices") as out:
         if not (out / "done").is_file():
             shutil.rmtree(out, ignore_errors=True)  # what a failed attempt left
             out.mkdir()

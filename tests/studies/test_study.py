@@ -10,7 +10,6 @@ import sys
 
 import jax
 import pytest
-from filelock import FileLock
 
 from marlax.analysis.report import WALL_TIME
 from marlax.experiment import runner
@@ -22,6 +21,7 @@ from marlax.studies.local import LocalExecutor
 from marlax.studies.ray_executor import worker_flags
 from tests.analysis.fake_runs import fake_run
 from tests.reference_packages import require
+from tests.session_dir import session_dir
 from tests.studies.tiny_study import LABELS, tiny_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -37,10 +37,7 @@ def run_tiny(path: pathlib.Path, executor=None) -> studies.Result:
 def local_study(tmp_path_factory, request):
     """The tiny study trained by the local executor, once per test session (pytest-xdist workers
     share it through a lock, so it is trained once however the tests are distributed)."""
-    shared = hasattr(request.config, "workerinput")
-    root = tmp_path_factory.getbasetemp().parent if shared else tmp_path_factory.getbasetemp()
-    path = root / "tiny-local-study"
-    with FileLock(str(root / "tiny-local-study.lock")):
+    with session_dir(tmp_path_factory, request, "tiny-local-study") as path:
         if not (path / "report.md").is_file():
             result = run_tiny(path)
             assert result.finished == LABELS, result.failed
