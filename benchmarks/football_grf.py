@@ -214,6 +214,7 @@ def main() -> None:
         theirs = grf_speed(name, args.workers, args.grf_rounds, args.seed)
         ratio = common.ratio(ours["env_steps_per_s"], theirs["env_steps_per_s"])
         speed[name] = {"football_v0": ours, "grf": theirs, "ratio": ratio}
+        print(name, "speed:", ours["env_steps_per_s"], "against", theirs["env_steps_per_s"], file=sys.stderr)
     closeness = {}
     for name in common.parse_names(args.scenarios):
         ours = football_policies.scenario_row(name, args.episodes, args.seed)

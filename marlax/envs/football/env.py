@@ -69,6 +69,7 @@ from marlax.envs.core import Discrete, Entities, EnvSpec, MultiAgentEnv
 from marlax.envs.football import constants as C
 from marlax.envs.football import observer, physics, scenarios, scripted, viewer
 from marlax.envs.football import shaping as shaping_terms
+from marlax.envs.football.ops import argmin, planar_norm, uniform16
 from marlax.envs.football.types import FootballState, Teams
 from marlax.errors import MarlaxError
 
@@ -216,7 +217,7 @@ class Football(MultiAgentEnv):
     def distance_to_goal(self, state: FootballState) -> jax.Array:
         """``[]`` float32: the ball's distance to the opponent's goal centre ``(1, 0)`` (the BMRL
         paper's dist2goal), 0 once the left team has scored in the episode."""
-        d = jnp.linalg.norm(state.ball_pos[:2] - jnp.asarray([1.0, 0.0]))
+        d = planar_norm(state.ball_pos[:2] - jnp.asarray([1.0, 0.0]))
         return jnp.where(state.score[0] > 0, 0.0, d).astype(jnp.float32)
 
     def start_from(self, state: FootballState) -> tuple[jax.Array, FootballState]:
@@ -226,7 +227,7 @@ class Football(MultiAgentEnv):
 
     def step(self, key: jax.Array, state: FootballState, actions: jax.Array):
         p = self.teams.num_players
-        noise = jax.random.uniform(key, (4 * p + physics.NOISE,))  # the step's one draw
+        noise = uniform16(key, 4 * p + physics.NOISE)  # the step's one draw
         actions = jnp.asarray(actions, jnp.int32)
         actions = jnp.where((actions >= 0) & (actions < C.NUM_ACTIONS), actions, C.IDLE)
         script = self.script(None, state, noise=noise[: 3 * p].reshape(3, p))
@@ -302,7 +303,7 @@ class Football(MultiAgentEnv):
 
     def _checkpoint_reward(self, state: FootballState, scored: jax.Array) -> tuple[jax.Array, jax.Array]:
         """``([N] reward, [N] collected)``: GRF's checkpoint reward for this step."""
-        d = jnp.linalg.norm(state.ball_pos[:2] - jnp.asarray([1.0, 0.0]))
+        d = planar_norm(state.ball_pos[:2] - jnp.asarray([1.0, 0.0]))
         step = 0.8 / (C.NUM_CHECKPOINTS - 1)
         reached = jnp.clip(jnp.floor((0.99 - d) / step) + 1, 0, C.NUM_CHECKPOINTS).astype(jnp.int32)
         own = state.owner == jnp.asarray(self.controlled)  # [N]
@@ -354,10 +355,10 @@ class Football(MultiAgentEnv):
         )
         pos = jnp.where(goal >= 0, jnp.asarray(teams.home), state.pos)
         mine = team == kicker
-        dist = jnp.linalg.norm(pos - spot, axis=-1)
-        taker = jnp.argmin(jnp.where(mine & jnp.where(goal_kick, keeper, ~keeper), dist, physics.BIG))
+        dist = planar_norm(pos - spot)
+        taker = argmin(jnp.where(mine & jnp.where(goal_kick, keeper, ~keeper), dist, physics.BIG))
         taker = jnp.where(
-            jnp.any(mine & ~keeper) | goal_kick, taker, jnp.argmin(jnp.where(mine, dist, physics.BIG))
+            jnp.any(mine & ~keeper) | goal_kick, taker, argmin(jnp.where(mine, dist, physics.BIG))
         )
         away, size = physics._unit(pos - spot)
         attack = jnp.where(kicker == 0, 1.0, -1.0)

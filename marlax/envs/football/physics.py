@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from marlax.envs.football import constants as C
+from marlax.envs.football.ops import argmax, argmin, planar_dot, planar_inner, planar_norm, planar_norm2
 from marlax.envs.football.types import FootballState, Teams
 
 BIG = 1e9
@@ -40,16 +41,21 @@ BIG = 1e9
 
 def _unit(v: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(v / |v|, |v|)`` over the last axis; zero vectors stay zero."""
-    norm = jnp.linalg.norm(v, axis=-1, keepdims=True)
-    return v / jnp.maximum(norm, 1e-9), norm[..., 0]
+    norm = planar_norm(v)
+    return v / jnp.maximum(norm, 1e-9)[..., None], norm
+
+
+def segment_distance2(p: jax.Array, a: jax.Array, b: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Squared distance of points ``p [..., 2]`` to the segment ``a -> b`` and the segment parameter ``t``."""
+    ab = b - a
+    t = jnp.clip(planar_inner(p - a, ab) / jnp.maximum(planar_norm2(ab), 1e-12), 0.0, 1.0)
+    return planar_norm2(p - (a + t[..., None] * ab)), t
 
 
 def segment_distance(p: jax.Array, a: jax.Array, b: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Distance of points ``p [..., 2]`` to the segment ``a -> b`` and the segment parameter ``t``."""
-    ab = b - a
-    t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return jnp.linalg.norm(p - closest, axis=-1), t
+    d2, t = segment_distance2(p, a, b)
+    return jnp.sqrt(d2), t
 
 
 def facing(state: FootballState, teams: Teams, direction: jax.Array) -> jax.Array:
@@ -83,12 +89,13 @@ def kick_velocity(
     opp = team != mine
     rel = state.pos - me
     rel_u, dist = _unit(rel)
-    cos = rel_u @ aim
+    cos = planar_dot(rel_u, aim)
     pref = jnp.where(kind == C.SHORT_PASS, 0.2, jnp.where(kind == C.LONG_PASS, 0.45, 0.6))
-    lane, _ = segment_distance(state.pos[None, :, :], me[None, None, :], state.pos[:, None, :])  # [mate, opp]
-    blocked = jnp.any(opp[None, :] & (lane < 0.03), axis=1)
+    # [opp, mate]: how near each player stands to the lane to each teammate
+    lane2, _ = segment_distance2(state.pos[:, None, :], me[None, None, :], state.pos[None, :, :])
+    blocked = jnp.any(opp[:, None] & (lane2 < 0.03**2), axis=0)
     score = 2.0 * cos - 0.5 * jnp.abs(dist - pref) / pref - 1.0 * blocked
-    best = jnp.argmax(jnp.where(mates, score, -BIG))
+    best = argmax(jnp.where(mates, score, -BIG))
     lead = state.vel[best] * jnp.minimum(dist[best] / 0.03, 20.0) * 0.5
     target = jnp.where(jnp.any(mates), state.pos[best] + lead, me + aim * pref)
     u, d = _unit(target - me)
@@ -101,7 +108,7 @@ def kick_velocity(
     pass_z = jnp.where(kind == C.SHORT_PASS, 0.0, C.GRAVITY * flight / 2.0)
 
     keeper = jnp.asarray(teams.keeper) & opp
-    keeper_at = state.pos[jnp.argmax(keeper)]
+    keeper_at = state.pos[argmax(keeper)]
     guarded = jnp.any(keeper) & (jnp.abs(keeper_at[0] - sign * C.PITCH_X) < 0.15)  # a keeper in goal
     keeper_y = keeper_at[1]
     side = jnp.where(keeper_y > 0.005, -1.0, jnp.where(keeper_y < -0.005, 1.0, jnp.sign(noise[0] - 0.5)))
@@ -109,7 +116,7 @@ def kick_velocity(
     to_goal = goal - me
     pressure = jnp.min(jnp.where(opp, dist, BIG)) < C.PRESSURE_DIST
     base, per_unit, pressed = C.SHOT_ERROR
-    std = base + per_unit * jnp.linalg.norm(to_goal) + pressed * pressure
+    std = base + per_unit * planar_norm(to_goal) + pressed * pressure
     normal = jnp.sqrt(-2.0 * jnp.log(jnp.maximum(noise[1], 1e-7))) * jnp.cos(2.0 * jnp.pi * noise[2])
     angle = jnp.arctan2(to_goal[1], to_goal[0]) + std * normal
     shot = jnp.stack([jnp.cos(angle), jnp.sin(angle)]) * C.SHOT_SPEED
@@ -133,7 +140,7 @@ def fly(pos: jax.Array, vel: jax.Array) -> tuple[jax.Array, jax.Array]:
     grip = 1.0 - (1.0 - C.LANDING_GRIP) * jnp.minimum(jnp.abs(bounce / C.BOUNCE) / C.STEEP_FALL, 1.0)
     factor = jnp.where(landed, grip, jnp.where(airborne, C.AIR_DRAG, C.ROLL_DAMPING))
     h = vel[:2] * factor
-    h = jnp.where(jnp.linalg.norm(h) < 1e-4, 0.0, h)
+    h = jnp.where(planar_norm(h) < 1e-4, 0.0, h)
     return jnp.concatenate([xy, z[None]]), jnp.concatenate([h, vz[None]])
 
 
@@ -222,7 +229,7 @@ def advance(noise: jax.Array, state: FootballState, actions: jax.Array, teams: T
 
     # Possession: challenges for a carried ball, control of a free one.
     live = ~restart & ~dead
-    d_ball = jnp.linalg.norm(pos - ball_pos[None, :2], axis=-1)
+    d_ball = planar_norm(pos - ball_pos[None, :2])
     upright = stun == 0
     rivals = team != team[h]
     tackle = carrying & rivals & upright & (d_ball < C.TACKLE_DIST)
@@ -234,7 +241,7 @@ def advance(noise: jax.Array, state: FootballState, actions: jax.Array, teams: T
     boxed = keeper & own_box
     reach = jnp.where(boxed, C.KEEPER_REACH, C.CONTROL_DIST)
     height = jnp.where(boxed, C.KEEPER_HEIGHT, C.CONTROL_HEIGHT)
-    speed = jnp.linalg.norm(jnp.where(kicked, kick_vel, state.ball_vel)[:2])
+    speed = planar_norm(jnp.where(kicked, kick_vel, state.ball_vel)[:2])
     p_control = jnp.where(
         boxed, jnp.clip(1.4 - speed / 0.06, 0.3, 1.0), jnp.clip(1.3 - speed / 0.05, 0.15, 1.0)
     )
@@ -243,7 +250,7 @@ def advance(noise: jax.Array, state: FootballState, actions: jax.Array, teams: T
     u = noise[:p]
     wins = (tackle & (u < p_tackle)) | (lunge & (u < C.SLIDE_PROB)) | (control & (u < p_control))
     wins = wins & live
-    winner = jnp.argmin(jnp.where(wins, jnp.where(control, seg, d_ball), BIG)).astype(jnp.int32)
+    winner = argmin(jnp.where(wins, jnp.where(control, seg, d_ball), BIG)).astype(jnp.int32)
     won = jnp.any(wins)
     new_owner = jnp.where(won, winner, jnp.where(dead, -1, holder)).astype(jnp.int32)
     ball_pos = jnp.where(won, jnp.concatenate([pos[winner], jnp.zeros((1,))]), ball_pos)

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 
 from marlax.envs.football import constants as C
+from marlax.envs.football.ops import argmax, pick, planar_dot, planar_norm, planar_norm2
 from marlax.envs.football.types import FootballState, Teams
 
 BIG = 1e9
@@ -45,8 +46,7 @@ def _move_action(
     It stops (``release_direction``) where ``stop``, sets a new direction where it changes, then
     toggles sprint to ``want_sprint``, and otherwise repeats the direction.
     """
-    unit = target_vec / jnp.maximum(jnp.linalg.norm(target_vec, axis=-1, keepdims=True), 1e-9)
-    own = 1 + jnp.argmax(unit @ jnp.asarray(C.DIRECTIONS[1:]).T, axis=-1)
+    own = 1 + argmax(planar_dot(target_vec, jnp.asarray(C.DIRECTIONS[1:])))  # the closest bearing
     glob = jnp.where(team == 1, jnp.asarray(C.MIRRORED_DIRECTION)[own], own)
     toggle = jnp.where(want_sprint, C.SPRINT, C.RELEASE_SPRINT)
     moving = jnp.where(glob != state.direction, glob, jnp.where(want_sprint != state.sprint, toggle, glob))
@@ -90,27 +90,28 @@ def script_actions(
     restart = state.game_mode != C.NORMAL
 
     same = team[:, None] == team[None, :]
-    mates = same & (idx[:, None] != idx[None, :])
     opp = ~same
-    gap = jnp.linalg.norm(state.pos[:, None, :] - state.pos[None, :, :], axis=-1)  # [P, P]
-    pressure = jnp.min(jnp.where(opp, gap, BIG), axis=1)  # [P]
-    d_ball = jnp.linalg.norm(pos - ball, axis=-1)
+    gap2 = planar_norm2(state.pos[:, None, :] - state.pos[None, :, :])  # [P, P] squared distances
+    # Pairwise reductions run over the leading axis, so that the batched loops stay contiguous
+    # along the players they produce (gap2 and opp are symmetric).
+    pressure = jnp.sqrt(jnp.min(jnp.where(opp, gap2, BIG), axis=0))  # [P] the nearest opponent
+    d_ball = planar_norm(pos - ball)
 
     # Who chases: outfield players ranked by distance to where the ball is going.
     lead = jnp.minimum(d_ball / 0.015, 12.0)[:, None]
     pred = ball + ball_vel * lead
-    d_pred = jnp.linalg.norm(pos - pred, axis=-1)
+    d_pred = planar_norm(pos - pred)
     d_pred = jnp.where(state.cooldown > 0, BIG, d_pred)  # a passer leaves its pass to the others
     outfield = ~keeper
-    closer = (
+    closer = (  # [j, i]: j is nearer than i (ties to the lower index)
         same
-        & outfield[None, :]
+        & outfield[:, None]
         & (
-            (d_pred[None, :] < d_pred[:, None])
-            | ((d_pred[None, :] == d_pred[:, None]) & (idx[None, :] < idx[:, None]))
+            (d_pred[:, None] < d_pred[None, :])
+            | ((d_pred[:, None] == d_pred[None, :]) & (idx[:, None] < idx[None, :]))
         )
     )
-    rank = jnp.sum(closer, axis=1)
+    rank = jnp.sum(closer, axis=0)
     chaser = outfield & (rank == 0) & ~we_have
     marker = outfield & (rank == 1) & (owner_team == 1 - team)
     defender = (role == C.CB) | (role == C.LB) | (role == C.RB) | (role == C.DM)
@@ -136,7 +137,7 @@ def script_actions(
     target = jnp.where(keeper[:, None], jnp.where(rush[:, None], pred, guard), target)
 
     to_target = target - pos
-    far = jnp.linalg.norm(to_target, axis=-1)
+    far = planar_norm(to_target)
     sprint_roll = noise[1] < 0.3 + 0.7 * skill
     want_sprint = jnp.where(chaser | rush, (far > 0.04) & sprint_roll, far > 0.15)
     actions = _move_action(to_target, team, far < 0.012, state, want_sprint)
@@ -145,27 +146,28 @@ def script_actions(
     slide = chaser & (owner_team == 1 - team) & (d_ball < 0.8 * C.SLIDE_DIST) & slide_roll & (state.stun == 0)
     actions = jnp.where(slide, C.SLIDING, actions)
 
-    # The carrier.
+    # The carrier: only the player on the ball needs its dribble and pass reasoning, so it is
+    # worked out from that one player's view ([P] and [P, 8] rather than [P, P] and [P, P, 8]).
+    c = jnp.maximum(owner, 0)
+    mine = team == pick(team, c)
     to_goal = jnp.asarray([1.0, 0.0]) - pos
-    dist_goal = jnp.linalg.norm(to_goal, axis=-1)
-    goal_u = to_goal / jnp.maximum(dist_goal, 1e-9)[:, None]
-    rel = (state.pos[None, :, :] - state.pos[:, None, :]) * sign[:, :, None]  # [P, P, 2] j seen from i
-    rel_d = jnp.maximum(gap, 1e-9)
-    rel_u = rel / rel_d[..., None]
+    dist_goal = planar_norm(to_goal)
+    rel = (state.pos - pick(state.pos, c)) * pick(sign, c)  # [P, 2] every player seen from the carrier
+    gap_c = planar_norm(rel)
+    rel_u = rel / jnp.maximum(gap_c, 1e-9)[:, None]
     dirs = jnp.asarray(C.DIRECTIONS[1:])  # [8, 2]
-    danger = jnp.where(opp, jnp.clip(0.15 - gap, 0.0, None) / 0.15 * 2.0, 0.0)  # [P, P]
-    toward = jnp.einsum("ijk,dk->ijd", rel_u, dirs)  # [P, P, 8]
-    value = goal_u @ dirs.T - jnp.sum(danger[..., None] * jnp.maximum(toward, 0.0), axis=1)  # [P, 8]
-    edge = jnp.abs(pos[:, None, 1] + dirs[None, :, 1] * 0.06) > 0.38
-    value = value - 2.0 * edge
-    best = jnp.argmax(value, axis=-1)
-    dribble_vec = dirs[best]
+    danger = jnp.where(mine, 0.0, jnp.clip(0.15 - gap_c, 0.0, None) / 0.15 * 2.0)  # [P]
+    toward = planar_dot(rel_u, dirs)  # [P, 8]
+    pos_c = pick(pos, c)
+    goal_c = pick(to_goal, c) / jnp.maximum(pick(dist_goal, c), 1e-9)
+    value = planar_dot(goal_c, dirs) - jnp.sum(danger[:, None] * jnp.maximum(toward, 0.0), axis=0)  # [8]
+    edge = jnp.abs(pos_c[1] + dirs[:, 1] * 0.06) > 0.38
+    best = argmax(value - 2.0 * edge)
+    dribble_vec = jnp.broadcast_to(pick(dirs, best), (p, 2))
     dribble = _move_action(dribble_vec, team, jnp.zeros((p,), jnp.bool_), state, pressure > 0.1)
-    mate_pressure = pressure[None, :]  # [1, P]: how tight each teammate is marked
-    ahead = rel[..., 0] > -0.1
-    open_mate = mates & (mate_pressure > 0.06) & ahead & (gap < 0.4) & ~keeper[None, :]
+    open_mate = mine & (idx != c) & (pressure > 0.06) & (rel[:, 0] > -0.1) & (gap_c < 0.4) & ~keeper
     shoot = ~keeper & (dist_goal < 0.2 + 0.1 * skill) & ~restart
-    pass_now = ~keeper & (pressure < 0.05 + 0.02 * skill) & jnp.any(open_mate, axis=1)
+    pass_now = ~keeper & (pressure < 0.05 + 0.02 * skill) & jnp.any(open_mate)
     carrier_action = jnp.where(shoot, C.SHOT, jnp.where(pass_now, C.SHORT_PASS, dribble))
     carrier_action = jnp.where(keeper, C.LONG_PASS, carrier_action)
     taker = jnp.where(keeper, C.LONG_PASS, C.SHORT_PASS)
@@ -195,7 +197,7 @@ def run_and_shoot(
     """
     goal = jnp.asarray([1.0, 0.0])
     target = jnp.where(has_ball[:, None], goal[None], jnp.asarray(ball)[None, :2])
-    best = 1 + jnp.argmax((target - pos) @ jnp.asarray(C.DIRECTIONS[1:]).T, axis=-1)
+    best = 1 + argmax(planar_dot(target - pos, jnp.asarray(C.DIRECTIONS[1:])), axis=-1)
     move = jnp.where((best == direction) & ~sprint, C.SPRINT, best)
-    shoot = has_ball & (jnp.linalg.norm(goal - pos, axis=-1) < 0.3)
+    shoot = has_ball & (planar_norm(goal - pos) < 0.3)
     return jnp.where(shoot, C.SHOT, move).astype(jnp.int32)
