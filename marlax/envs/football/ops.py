@@ -14,20 +14,18 @@ import jax
 import jax.numpy as jnp
 
 
+def planar_inner(v: jax.Array, w: jax.Array) -> jax.Array:
+    """``[...]`` inner products of ``v [..., 2]`` and ``w [..., 2]`` (broadcast), pair by pair."""
+    return v[..., 0] * w[..., 0] + v[..., 1] * w[..., 1]
+
+
 def planar_dot(v: jax.Array, w: jax.Array) -> jax.Array:
     """``v [..., 2]`` times ``w [K, 2]`` (or one ``[2]`` vector) over the last axis: ``[..., K]`` (``[...]``).
 
     Multiplies and adds rather than ``@``: a library call costs far more than a contraction over
     two numbers.
     """
-    if w.ndim == 1:
-        return v[..., 0] * w[0] + v[..., 1] * w[1]
-    return v[..., None, 0] * w[:, 0] + v[..., None, 1] * w[:, 1]
-
-
-def planar_inner(v: jax.Array, w: jax.Array) -> jax.Array:
-    """``[...]`` inner products of ``v [..., 2]`` and ``w [..., 2]`` (broadcast), pair by pair."""
-    return v[..., 0] * w[..., 0] + v[..., 1] * w[..., 1]
+    return planar_inner(v if w.ndim == 1 else v[..., None, :], w)
 
 
 def planar_norm2(v: jax.Array) -> jax.Array:
@@ -61,15 +59,17 @@ def uniform16(key: jax.Array, count: int) -> jax.Array:
     return (halves.astype(jnp.float32) + 0.5) * (1.0 / 65536.0)
 
 
+def _first_index(x: jax.Array, extreme: jax.Array, axis: int) -> jax.Array:
+    """The first index along ``axis`` where ``x`` equals ``extreme`` (its max or min, kept dims)."""
+    iota = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis % x.ndim)
+    return jnp.min(jnp.where(x == extreme, iota, x.shape[axis]), axis=axis)
+
+
 def argmax(x: jax.Array, axis: int = -1) -> jax.Array:
     """``jnp.argmax(x, axis)`` (the first maximum's index, int32) as a max and a min reduction."""
-    top = jnp.max(x, axis=axis, keepdims=True)
-    iota = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis % x.ndim)
-    return jnp.min(jnp.where(x == top, iota, x.shape[axis]), axis=axis)
+    return _first_index(x, jnp.max(x, axis=axis, keepdims=True), axis)
 
 
 def argmin(x: jax.Array, axis: int = -1) -> jax.Array:
-    """``jnp.argmin(x, axis)`` (the first minimum's index, int32) as a min and a min reduction."""
-    low = jnp.min(x, axis=axis, keepdims=True)
-    iota = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis % x.ndim)
-    return jnp.min(jnp.where(x == low, iota, x.shape[axis]), axis=axis)
+    """``jnp.argmin(x, axis)`` (the first minimum's index, int32) as two min reductions."""
+    return _first_index(x, jnp.min(x, axis=axis, keepdims=True), axis)
